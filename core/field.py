@@ -1,0 +1,258 @@
+"""Context descriptor field D_Phi(q; S, r) of paper Eq. 1 and supplement A.1, in numpy.
+
+For a query q the field gathers the scene keypoints within radius r (the
+nearest ``max_tokens`` of them: a deterministic cap, so D is a function of the
+scene), builds one token per neighbour, Concat(d_theta(|q - p| / r),
+s_phi(label(p))), prepends a learned [CLS] token and runs a post-norm
+transformer encoder; the CLS output goes through a final LayerNorm and a
+linear head and is L2-normalised. Tokens depend only on distances and labels,
+so D is invariant to rigid motions and mirrors of the whole scene.
+
+The network is defined and trained in torch (``field_torch.py``) and stored as
+a plain ``.npz`` array file (no pickle: ``np.load(allow_pickle=False)``); this
+module is the inference path that needs only numpy and scipy.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import BadInput
+
+if TYPE_CHECKING:
+    from .keypoints import KeypointScene
+
+FIELD_FORMAT = "scene-analogy.field/1"
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """Sizes of the descriptor network (the paper's structure, sized for a CPU)."""
+
+    num_classes: int
+    radius: float = 0.75
+    max_tokens: int = 32
+    dist_hidden: int = 16
+    dist_dim: int = 32
+    sem_dim: int = 32
+    layers: int = 3
+    heads: int = 8
+    ff: int = 128
+    out_dim: int = 256
+    ln_eps: float = 1e-5
+
+    @property
+    def width(self) -> int:
+        return self.dist_dim + self.sem_dim
+
+
+@dataclass(frozen=True)
+class FieldWeights:
+    """A descriptor network: its config and named parameter arrays (float32)."""
+
+    config: FieldConfig
+    arrays: dict[str, np.ndarray]
+    meta: dict = field(default_factory=dict)   # e.g. {"trained": false, "note": ...}
+
+
+def parameter_shapes(cfg: FieldConfig) -> dict[str, tuple[int, ...]]:
+    """Every parameter of the network and its shape (torch ``nn.Linear`` layout: (out, in))."""
+    w = cfg.width
+    shapes: dict[str, tuple[int, ...]] = {
+        "dist.w1": (cfg.dist_hidden, 1), "dist.b1": (cfg.dist_hidden,),
+        "dist.w2": (cfg.dist_dim, cfg.dist_hidden), "dist.b2": (cfg.dist_dim,),
+        "sem.table": (cfg.num_classes, cfg.sem_dim),
+        "cls": (w,),
+        "final_ln.w": (w,), "final_ln.b": (w,),
+        "head.w": (cfg.out_dim, w), "head.b": (cfg.out_dim,),
+    }
+    for i in range(cfg.layers):
+        p = f"layer{i}."
+        shapes.update({
+            p + "attn.in_w": (3 * w, w), p + "attn.in_b": (3 * w,),
+            p + "attn.out_w": (w, w), p + "attn.out_b": (w,),
+            p + "ln1.w": (w,), p + "ln1.b": (w,),
+            p + "ff.w1": (cfg.ff, w), p + "ff.b1": (cfg.ff,),
+            p + "ff.w2": (w, cfg.ff), p + "ff.b2": (w,),
+            p + "ln2.w": (w,), p + "ln2.b": (w,),
+        })
+    return shapes
+
+
+def parameter_count(cfg: FieldConfig) -> int:
+    return int(sum(np.prod(s) for s in parameter_shapes(cfg).values()))
+
+
+# ----------------------------------------------------------------------------------------
+# weight files
+# ----------------------------------------------------------------------------------------
+
+def save_field(weights: FieldWeights, path: str | os.PathLike) -> None:
+    """Write the weights as a plain .npz (config and meta as a JSON string array)."""
+    header = json.dumps({"format": FIELD_FORMAT, "config": asdict(weights.config),
+                         "meta": weights.meta})
+    arrays = {k: np.asarray(v, dtype=np.float32) for k, v in weights.arrays.items()}
+    tmp = Path(str(path) + ".tmp.npz")
+    np.savez_compressed(tmp, __header__=np.array(header), **arrays)
+    os.replace(tmp, path)
+
+
+def load_field(path: str | os.PathLike) -> FieldWeights:
+    """Read and validate a weight file; never unpickles anything."""
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            header = json.loads(str(data["__header__"]))
+            arrays = {k: data[k] for k in data.files if k != "__header__"}
+    except FileNotFoundError:
+        raise BadInput(f"{p}: field weight file not found") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise BadInput(f"{p}: not a field weight file ({exc})") from None
+    if header.get("format") != FIELD_FORMAT:
+        raise BadInput(f"{p}: format is {header.get('format')!r}, expected '{FIELD_FORMAT}'")
+    try:
+        cfg = FieldConfig(**header["config"])
+    except TypeError as exc:
+        raise BadInput(f"{p}: bad field config ({exc})") from None
+    expected = parameter_shapes(cfg)
+    for name, shape in expected.items():
+        if name not in arrays:
+            raise BadInput(f"{p}: parameter '{name}' is missing")
+        if tuple(arrays[name].shape) != shape:
+            raise BadInput(f"{p}: parameter '{name}' has shape {arrays[name].shape}, expected {shape}")
+        if not np.all(np.isfinite(arrays[name])):
+            raise BadInput(f"{p}: parameter '{name}' contains non-finite values")
+    arrays = {k: np.ascontiguousarray(arrays[k], dtype=np.float32) for k in expected}
+    return FieldWeights(cfg, arrays, header.get("meta", {}))
+
+
+# ----------------------------------------------------------------------------------------
+# neighbourhoods B(q; S, r)
+# ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Neighbourhoods:
+    """Per query: normalised distances |q - p| / r, classes and a validity mask, (Q, K)."""
+
+    distance: np.ndarray   # float32
+    classes: np.ndarray    # int64
+    mask: np.ndarray       # bool, True = real neighbour
+
+
+def gather_neighbourhoods(kp: "KeypointScene", queries: np.ndarray, radius: float,
+                          max_tokens: int) -> Neighbourhoods:
+    """The nearest ``max_tokens`` keypoints within ``radius`` of each query (deterministic cap)."""
+    q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+    k = min(max_tokens, len(kp.points))
+    if k == 0 or len(q) == 0:
+        n = len(q)
+        return Neighbourhoods(np.zeros((n, 0), np.float32), np.zeros((n, 0), np.int64),
+                              np.zeros((n, 0), bool))
+    dist, idx = kp.tree.query(q, k=k, distance_upper_bound=radius)
+    dist = dist.reshape(len(q), k)
+    idx = idx.reshape(len(q), k)
+    mask = np.isfinite(dist)
+    safe = np.where(mask, idx, 0)
+    return Neighbourhoods(np.where(mask, dist / radius, 0.0).astype(np.float32),
+                          np.where(mask, kp.classes[safe], 0), mask)
+
+
+# ----------------------------------------------------------------------------------------
+# the forward pass
+# ----------------------------------------------------------------------------------------
+
+def _layer_norm(x: np.ndarray, w: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
+    mu = x.mean(axis=-1, keepdims=True)
+    var = np.square(x - mu).mean(axis=-1, keepdims=True)
+    return (x - mu) / np.sqrt(var + eps) * w + b
+
+
+def _softmax(x: np.ndarray) -> np.ndarray:
+    x = x - x.max(axis=-1, keepdims=True)
+    np.exp(x, out=x)
+    x /= x.sum(axis=-1, keepdims=True)
+    return x
+
+
+def tokens(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray:
+    """[CLS] + Concat(d_theta(dist), s_phi(label)) per neighbour: (Q, 1 + K, width)."""
+    a = weights.arrays
+    q, k = nb.distance.shape
+    d = nb.distance.reshape(-1, 1)
+    h = np.maximum(d @ a["dist.w1"].T + a["dist.b1"], 0.0)
+    dist_emb = (h @ a["dist.w2"].T + a["dist.b2"]).reshape(q, k, -1)
+    sem_emb = a["sem.table"][nb.classes]
+    cls = np.broadcast_to(a["cls"], (q, 1, weights.config.width))
+    return np.concatenate([cls, np.concatenate([dist_emb, sem_emb], axis=-1)], axis=1)
+
+
+def _attention(weights: FieldWeights, i: int, x: np.ndarray, key_bias: np.ndarray,
+               cls_only: bool) -> np.ndarray:
+    """Multi-head self-attention of layer i; with ``cls_only`` only the CLS row is computed."""
+    a, cfg = weights.arrays, weights.config
+    n, t, w = x.shape
+    h, dh = cfg.heads, w // cfg.heads
+    in_w, in_b = a[f"layer{i}.attn.in_w"], a[f"layer{i}.attn.in_b"]
+    kv = x.reshape(-1, w) @ in_w[w:].T + in_b[w:]
+    # contiguous head-major copies: numpy only hands stacked matmuls to BLAS when contiguous
+    kk = np.ascontiguousarray(kv[:, :w].reshape(n, t, h, dh).transpose(0, 2, 3, 1))  # (n,h,dh,t)
+    vv = np.ascontiguousarray(kv[:, w:].reshape(n, t, h, dh).transpose(0, 2, 1, 3))  # (n,h,t,dh)
+    xq = x[:, :1] if cls_only else x
+    tq = xq.shape[1]
+    qq = np.ascontiguousarray((xq.reshape(-1, w) @ in_w[:w].T + in_b[:w])
+                              .reshape(n, tq, h, dh).transpose(0, 2, 1, 3))
+    scores = np.matmul(qq * np.float32(1.0 / np.sqrt(dh)), kk) + key_bias[:, None, None, :]
+    out = np.matmul(_softmax(scores), vv).transpose(0, 2, 1, 3).reshape(n * tq, w)
+    return (out @ a[f"layer{i}.attn.out_w"].T + a[f"layer{i}.attn.out_b"]).reshape(n, tq, w)
+
+
+def _encode(weights: FieldWeights, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Post-norm transformer encoder; returns the final CLS embedding (n, width)."""
+    a, cfg = weights.arrays, weights.config
+    key_mask = np.concatenate([np.ones((len(x), 1), bool), mask], axis=1)
+    key_bias = np.where(key_mask, 0.0, -1e30).astype(np.float32)
+    for i in range(cfg.layers):
+        last = i == cfg.layers - 1
+        p = f"layer{i}."
+        res = x[:, :1] if last else x
+        y = _layer_norm(res + _attention(weights, i, x, key_bias, cls_only=last),
+                        a[p + "ln1.w"], a[p + "ln1.b"], cfg.ln_eps)
+        n, t, w = y.shape
+        f = np.maximum(y.reshape(-1, w) @ a[p + "ff.w1"].T + a[p + "ff.b1"], 0.0)
+        f = (f @ a[p + "ff.w2"].T + a[p + "ff.b2"]).reshape(n, t, w)
+        x = _layer_norm(y + f, a[p + "ln2.w"], a[p + "ln2.b"], cfg.ln_eps)
+    return _layer_norm(x[:, 0], a["final_ln.w"], a["final_ln.b"], cfg.ln_eps)
+
+
+def forward(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray:
+    """D for gathered neighbourhoods: (Q, out_dim) float32, unit length."""
+    cls = _encode(weights, tokens(weights, nb).astype(np.float32), nb.mask)
+    out = cls @ weights.arrays["head.w"].T + weights.arrays["head.b"]
+    return out / np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-12)
+
+
+@dataclass(frozen=True)
+class DescriptorField:
+    """The learned field as a callable on (scene keypoints, query points)."""
+
+    weights: FieldWeights
+    chunk: int = 1024
+
+    @property
+    def dim(self) -> int:
+        return self.weights.config.out_dim
+
+    def describe(self, kp: "KeypointScene", queries: np.ndarray) -> np.ndarray:
+        """D(q; S, r) for (Q, 3) queries, evaluated in chunks to bound memory."""
+        cfg = self.weights.config
+        q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+        out = np.empty((len(q), cfg.out_dim), dtype=np.float32)
+        for s in range(0, len(q), self.chunk):
+            nb = gather_neighbourhoods(kp, q[s:s + self.chunk], cfg.radius, cfg.max_tokens)
+            out[s:s + self.chunk] = forward(self.weights, nb)
+        return out

@@ -1,0 +1,77 @@
+"""The sparse keypoint representation of a scene fed to the descriptor field (paper §3.1).
+
+Each object is reduced to a fixed budget of farthest-point-sampled surface
+points (50 by default, supplement A.1) carrying its semantic class; the room
+corners are scene points of their own class (index 0, "corner"). Labels are
+normalised to the model vocabulary here, once, and unknown ones reported.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .labels import class_index, resolve_label
+from .sampling import derive_corners, farthest_point_sampling
+from .scene import Scene
+
+
+@dataclass(frozen=True)
+class KeypointScene:
+    """Keypoints of a scene: positions, class per point, owning object per point."""
+
+    points: np.ndarray        # (M, 3) float64
+    classes: np.ndarray       # (M,) int64, 0 = corner
+    owner: np.ndarray         # (M,) int64 object index, -1 for corners
+    object_ids: tuple[str, ...]
+    labels: tuple[str, ...]   # vocabulary label per object
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        return cKDTree(self.points)
+
+    @cached_property
+    def object_mask(self) -> np.ndarray:
+        return self.owner >= 0
+
+    @cached_property
+    def centroids(self) -> np.ndarray:
+        """(n_objects, 3) keypoint centroid of each object."""
+        out = np.zeros((len(self.object_ids), 3))
+        for i in range(len(self.object_ids)):
+            out[i] = self.points[self.owner == i].mean(axis=0)
+        return out
+
+    def points_of(self, index: int) -> np.ndarray:
+        return self.points[self.owner == index]
+
+    def index_of(self, object_id: str) -> int:
+        return self.object_ids.index(object_id)
+
+
+def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene, list[str]]:
+    """Keypoints of every object (FPS to ``budget``) plus the room corners; returns warnings too."""
+    warnings: list[str] = []
+    pts, classes, owner, labels = [], [], [], []
+    for i, obj in enumerate(scene.objects):
+        label, warning = resolve_label(obj.label, obj.id)
+        if warning:
+            warnings.append(warning)
+        kp = obj.points[farthest_point_sampling(obj.points, budget)]
+        pts.append(kp)
+        classes.append(np.full(len(kp), class_index(label), dtype=np.int64))
+        owner.append(np.full(len(kp), i, dtype=np.int64))
+        labels.append(label)
+    corners = scene.corners
+    if corners is None:
+        everything = scene.all_points()
+        corners = derive_corners(everything) if len(everything) else np.zeros((0, 3))
+    pts.append(np.asarray(corners, dtype=np.float64).reshape(-1, 3))
+    classes.append(np.zeros(len(pts[-1]), dtype=np.int64))  # class 0: corner
+    owner.append(np.full(len(pts[-1]), -1, dtype=np.int64))
+    kps = KeypointScene(points=np.concatenate(pts), classes=np.concatenate(classes),
+                        owner=np.concatenate(owner), object_ids=tuple(scene.ids),
+                        labels=tuple(labels))
+    return kps, warnings

@@ -1,0 +1,447 @@
+"""Contextual scene map estimation, coarse to fine (paper §3.3, Eq. 5-6, supplement A.2-A.3).
+
+1. Reference features are computed once at the reference keypoints; the field
+   at any other point is inverse-distance interpolated over the nearest
+   keypoints (``InterpolatedField``), which makes the cost differentiable in
+   closed form: no autograd, numpy only.
+2. Affine pool: every same-label (RoI object, reference object) pair x N_rot
+   yaws x {no mirror, mirror}, translation centroid to centroid (supp. A.2).
+3. Coarse cost Eq. 5 (mean over RoI points of |D_tgt(p) - D_ref(Ap + b)|),
+   keep K_coarse, merge duplicates, outlier objects by Hungarian matching of
+   warped centroids (threshold 2 m).
+4. Refine yaw, translation and per-axis scale with Adam.
+5. Local displacements: free per-point offsets with Adam on Eq. 6, then the
+   thin-plate spline of Eq. 4 fitted with smoothing lambda (``SceneMap``).
+6. Top-K distinct maps under rho_valid, else "unmappable".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+from .keypoints import KeypointScene
+from .preset import Preset
+from .scenemap import SceneMap
+
+ProgressFn = Callable[[float, str], None]
+CheckFn = Callable[[], None]
+UNMATCHABLE = 1e6
+
+
+# ----------------------------------------------------------------------------------------
+# the interpolated reference field and the cost's gradient
+# ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class InterpolatedField:
+    """D_ref at any point: IDW of the keypoint features, w_j = 1 / (d_j^2 + h^2).
+
+    The reference code weights by 1 / (d + 1e-6); softening by h keeps the
+    gradient bounded near keypoints so that gradient descent is not steered by
+    whichever single point happens to sit on a keypoint.
+    """
+
+    points: np.ndarray      # (M, 3) reference keypoints
+    features: np.ndarray    # (M, D) D_ref at the keypoints
+    neighbours: int = 5
+    softening: float = 0.05
+    tree: cKDTree = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tree", cKDTree(self.points))
+
+    def _weights(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = min(self.neighbours, len(self.points))
+        dist, idx = self.tree.query(y, k=k)
+        dist, idx = dist.reshape(len(y), k), idx.reshape(len(y), k)
+        w = 1.0 / (dist ** 2 + self.softening ** 2)
+        return w, idx, dist
+
+    def value(self, y: np.ndarray) -> np.ndarray:
+        w, idx, _ = self._weights(y)
+        w = w / w.sum(axis=1, keepdims=True)
+        return np.einsum("mk,mkd->md", w, self.features[idx])
+
+    def cost_and_gradient(self, y: np.ndarray, target: np.ndarray,
+                          with_gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """Per-point cost c = |f_t - g(y)| and dc/dy, for (M, 3) points and (M, D) targets."""
+        w, idx, _ = self._weights(y)
+        wsum = w.sum(axis=1, keepdims=True)
+        feats = self.features[idx]                                   # (M, k, D)
+        g = np.einsum("mk,mkd->md", w / wsum, feats)
+        e = target - g
+        c = np.linalg.norm(e, axis=1)
+        if not with_gradient:
+            return c, None
+        # dg/dy = sum_j (f_j - g) (dw_j/dy)^T / W,  dw_j/dy = -2 w_j^2 (y - k_j)
+        diff = y[:, None, :] - self.points[idx]                      # (M, k, 3)
+        dw = -2.0 * (w ** 2)[:, :, None] * diff
+        proj = np.einsum("md,mkd->mk", e, feats - g[:, None, :]) / np.maximum(c, 1e-9)[:, None]
+        grad = -np.einsum("mk,mkc->mc", proj, dw) / wsum
+        return c, grad
+
+
+# ----------------------------------------------------------------------------------------
+# affine maps: A = R_z(yaw) diag(sigma) M, with M the identity or an x-mirror
+# ----------------------------------------------------------------------------------------
+
+def rotation_z(yaw: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations about +Z."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    r = np.zeros(np.shape(yaw) + (3, 3))
+    r[..., 0, 0], r[..., 0, 1], r[..., 1, 0], r[..., 1, 1], r[..., 2, 2] = c, -s, s, c, 1.0
+    return r
+
+
+def affine_matrix(yaw: np.ndarray, sigma: np.ndarray, mirror: np.ndarray) -> np.ndarray:
+    """(C, 3, 3) A = R_z(yaw) diag(sigma) M for C candidates."""
+    m = np.ones((len(yaw), 3))
+    m[:, 0] = np.where(mirror, -1.0, 1.0)
+    return rotation_z(yaw) * (sigma * m)[:, None, :]
+
+
+@dataclass
+class Candidates:
+    """A batch of affine candidates (C of them), as arrays."""
+
+    yaw: np.ndarray        # (C,)
+    sigma: np.ndarray      # (C, 3) per-axis scale
+    mirror: np.ndarray     # (C,) bool
+    b: np.ndarray          # (C, 3)
+    cost: np.ndarray       # (C,)
+
+    def A(self) -> np.ndarray:
+        return affine_matrix(self.yaw, self.sigma, self.mirror)
+
+    def take(self, order: np.ndarray) -> "Candidates":
+        return Candidates(self.yaw[order], self.sigma[order], self.mirror[order],
+                          self.b[order], self.cost[order])
+
+    def warp(self, points: np.ndarray) -> np.ndarray:
+        """(C, N, 3) warped points."""
+        return np.einsum("cij,nj->cni", self.A(), points) + self.b[:, None, :]
+
+
+def horizontal_radius(points: np.ndarray) -> float:
+    """RMS horizontal distance to the centroid: a rotation-invariant object size."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    return float(np.sqrt(np.mean(np.sum(xy ** 2, axis=1))) + 1e-6)
+
+
+def principal_yaw(points: np.ndarray) -> float:
+    """Angle of the dominant horizontal axis of an object's points (defined modulo pi)."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    major = vecs[:, 1]
+    return float(np.arctan2(major[1], major[0]))
+
+
+def floor_height(kp: KeypointScene) -> float:
+    return float(kp.points[:, 2].min())
+
+
+def affine_pool(target: KeypointScene, roi: list[int], reference: KeypointScene,
+                preset: Preset) -> Candidates:
+    """Initial maps for every same-label object pair x yaws x mirrors (supplement A.2).
+
+    The N_rot yaws are spaced uniformly, as in the paper, but offset so that the
+    pair's principal horizontal axes align: rooms need not be axis-aligned with
+    each other, and box-like objects then start exactly aligned.
+    """
+    steps = np.arange(preset.n_yaw) * (2 * np.pi / preset.n_yaw)
+    mirrors = [False, True] if preset.mirrors else [False]
+    dz = floor_height(reference) - floor_height(target)
+    lo, hi = preset.init_scale_range
+    rows = []
+    for i in roi:
+        ti = target.points_of(i)
+        ci = ti.mean(axis=0)
+        for j, label in enumerate(reference.labels):
+            if label != target.labels[i]:
+                continue
+            rj = reference.points_of(j)
+            s = float(np.clip(horizontal_radius(rj) / horizontal_radius(ti), lo, hi))
+            cj = rj.mean(axis=0)
+            for mirror in mirrors:
+                src = ti * np.array([-1.0, 1.0, 1.0]) if mirror else ti
+                offset = principal_yaw(rj) - principal_yaw(src)
+                for yaw in offset + steps:
+                    rows.append((yaw, s, mirror, ci, cj))
+    if not rows:
+        return Candidates(np.zeros(0), np.zeros((0, 3)), np.zeros(0, bool), np.zeros((0, 3)),
+                          np.zeros(0))
+    yaw = np.array([r[0] for r in rows])
+    sigma = np.array([[r[1], r[1], 1.0] for r in rows])
+    mirror = np.array([r[2] for r in rows])
+    A = affine_matrix(yaw, sigma, mirror)
+    ci = np.array([r[3] for r in rows])
+    cj = np.array([r[4] for r in rows])
+    b = cj - np.einsum("cij,cj->ci", A, ci)
+    b[:, 2] = dz          # height kept: floors are aligned, not centroids
+    return Candidates(yaw, sigma, mirror, b, np.zeros(len(rows)))
+
+
+def coarse_costs(cands: Candidates, roi_points: np.ndarray, roi_features: np.ndarray,
+                 ref_field: InterpolatedField) -> np.ndarray:
+    """Eq. 5 for every candidate (mean instead of sum, so costs compare across RoI sizes)."""
+    warped = cands.warp(roi_points)                       # (C, N, 3)
+    c, n = warped.shape[:2]
+    costs, _ = ref_field.cost_and_gradient(warped.reshape(-1, 3),
+                                           np.tile(roi_features, (c, 1)), with_gradient=False)
+    return costs.reshape(c, n).mean(axis=1)
+
+
+def merge_duplicates(cands: Candidates, roi_points: np.ndarray, distance: float) -> Candidates:
+    """Keep the cheapest of candidates whose warped RoI points nearly coincide."""
+    order = np.argsort(cands.cost, kind="stable")
+    cands = cands.take(order)
+    warped = cands.warp(roi_points)
+    keep: list[int] = []
+    for c in range(len(order)):
+        if all(np.mean(np.linalg.norm(warped[c] - warped[k], axis=1)) >= distance for k in keep):
+            keep.append(c)
+    return cands.take(np.array(keep, dtype=int))
+
+
+# ----------------------------------------------------------------------------------------
+# outlier objects (supplement A.2)
+# ----------------------------------------------------------------------------------------
+
+def match_objects(warped_centroids: np.ndarray, roi_labels: list[str],
+                  reference: KeypointScene, threshold: float) -> list[int | None]:
+    """Hungarian matching of warped RoI centroids to reference centroids, same label only.
+
+    Returns, per RoI object, the matched reference object index or None (an outlier).
+    """
+    ref_c = reference.centroids
+    cost = np.linalg.norm(warped_centroids[:, None, :] - ref_c[None, :, :], axis=2)
+    same = np.array([[lt == lr for lr in reference.labels] for lt in roi_labels]).reshape(cost.shape)
+    cost = np.where(same, cost, UNMATCHABLE)
+    out: list[int | None] = [None] * len(roi_labels)
+    if cost.size == 0:
+        return out
+    rows, cols = linear_sum_assignment(cost)
+    for r, c in zip(rows, cols):
+        if cost[r, c] <= threshold:
+            out[r] = int(c)
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# Adam on the affine parameters and on free displacements
+# ----------------------------------------------------------------------------------------
+
+@dataclass
+class Adam:
+    """Adam state for one array of parameters (Kingma & Ba), elementwise learning rates."""
+
+    lr: np.ndarray
+    m: np.ndarray
+    v: np.ndarray
+    t: int = 0
+
+    @classmethod
+    def like(cls, x: np.ndarray, lr: np.ndarray | float) -> "Adam":
+        return cls(np.broadcast_to(np.asarray(lr, float), x.shape).copy(),
+                   np.zeros_like(x), np.zeros_like(x))
+
+    def step(self, x: np.ndarray, grad: np.ndarray, b1: float = 0.9, b2: float = 0.999) -> np.ndarray:
+        self.t += 1
+        self.m = b1 * self.m + (1 - b1) * grad
+        self.v = b2 * self.v + (1 - b2) * grad ** 2
+        mhat = self.m / (1 - b1 ** self.t)
+        vhat = self.v / (1 - b2 ** self.t)
+        return x - self.lr * mhat / (np.sqrt(vhat) + 1e-8)
+
+
+def _masked_mean_cost(ref_field: InterpolatedField, y: np.ndarray, feats: np.ndarray,
+                      weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted mean cost per candidate and its gradient per point, y: (C, N, 3)."""
+    c, n = y.shape[:2]
+    cost, grad = ref_field.cost_and_gradient(y.reshape(-1, 3), np.tile(feats, (c, 1)))
+    cost, grad = cost.reshape(c, n), grad.reshape(c, n, 3)
+    norm = weight.sum(axis=1, keepdims=True)
+    return (cost * weight).sum(axis=1) / norm[:, 0], grad * (weight / norm)[:, :, None]
+
+
+def refine_affine(cands: Candidates, roi_points: np.ndarray, roi_features: np.ndarray,
+                  weight: np.ndarray, ref_field: InterpolatedField, preset: Preset,
+                  check: CheckFn) -> Candidates:
+    """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam."""
+    yaw, sigma, b = cands.yaw.copy(), cands.sigma.copy(), cands.b.copy()
+    opt_yaw = Adam.like(yaw, preset.refine_lr_yaw)
+    opt_sigma = Adam.like(sigma, preset.refine_lr_scale)
+    opt_b = Adam.like(b, preset.refine_lr_translation)
+    m = np.ones((len(yaw), 3))
+    m[:, 0] = np.where(cands.mirror, -1.0, 1.0)
+    lo, hi = preset.scale_bounds
+    for step in range(preset.refine_steps):
+        if step % 10 == 0:
+            check()
+        R = rotation_z(yaw)
+        A = R * (sigma * m)[:, None, :]
+        y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
+        _, g = _masked_mean_cost(ref_field, y, roi_features, weight)
+        dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
+        dR = np.zeros_like(R)                                    # dR/dyaw
+        dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
+        dR[:, 1, 0], dR[:, 1, 1] = R[:, 0, 0], -R[:, 1, 0]
+        g_yaw = np.einsum("cij,cij->c", dA, dR * (sigma * m)[:, None, :])
+        g_sigma = np.einsum("cij,cij->cj", dA, R * m[:, None, :])
+        yaw = opt_yaw.step(yaw, g_yaw)
+        sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
+        b = opt_b.step(b, g.sum(axis=1))
+    out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy())
+    y = out.warp(roi_points)
+    out.cost, _ = _masked_mean_cost(ref_field, y, roi_features, weight)
+    return out
+
+
+def optimise_displacements(base: np.ndarray, roi_features: np.ndarray, weight: np.ndarray,
+                           ref_field: InterpolatedField, preset: Preset,
+                           check: CheckFn) -> np.ndarray:
+    """Free per-point displacements delta minimising Eq. 6 (supplement A.3), (C, N, 3)."""
+    delta = np.zeros_like(base)
+    opt = Adam.like(delta, preset.local_lr)
+    for step in range(preset.local_steps):
+        if step % 10 == 0:
+            check()
+        _, g = _masked_mean_cost(ref_field, base + delta, roi_features, weight)
+        # per-point steps: the mean's 1/N factor would only rescale Adam's moments
+        delta = opt.step(delta, g)
+        norm = np.linalg.norm(delta, axis=2, keepdims=True)
+        delta *= np.minimum(1.0, preset.local_max_displacement / np.maximum(norm, 1e-12))
+    return delta
+
+
+# ----------------------------------------------------------------------------------------
+# the whole estimation
+# ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MapProblem:
+    """Everything the map estimation needs, features already computed."""
+
+    target: KeypointScene
+    reference: KeypointScene
+    roi: list[int]                 # RoI object indices in the target
+    roi_points: np.ndarray         # (N, 3) P_RoI
+    roi_owner: np.ndarray          # (N,) position in ``roi`` of each point's object
+    roi_features: np.ndarray       # (N, D) D_tgt(P_RoI)
+    ref_field: InterpolatedField
+
+
+def _matches(problem: MapProblem, A: np.ndarray, b: np.ndarray, threshold: float) -> list[int | None]:
+    cents = np.array([problem.roi_points[problem.roi_owner == k].mean(axis=0)
+                      for k in range(len(problem.roi))])
+    warped = cents @ A.T + b
+    labels = [problem.target.labels[i] for i in problem.roi]
+    return match_objects(warped, labels, problem.reference, threshold)
+
+
+def _select_for_refinement(problem: MapProblem, cands: Candidates, preset: Preset
+                           ) -> tuple[Candidates, np.ndarray]:
+    """Outlier rejection: keep the candidates with the most inlier objects (supplement A.2)."""
+    As = cands.A()
+    inliers = []
+    for c in range(len(cands.cost)):
+        match = _matches(problem, As[c], cands.b[c], preset.outlier_distance)
+        inliers.append([m is not None for m in match])
+    inl = np.array(inliers, dtype=bool).reshape(len(cands.cost), len(problem.roi))
+    count = inl.sum(axis=1)
+    order = np.lexsort((cands.cost, -count))
+    best = count[order[0]]
+    chosen = [o for o in order if count[o] == best]
+    for o in order:                     # top up with the next inlier counts for top-K variety
+        if len(chosen) >= preset.max_refined:
+            break
+        if o not in chosen and count[o] > 0:
+            chosen.append(o)
+    chosen = np.array(chosen[:preset.max_refined], dtype=int)
+    point_weight = inl[chosen][:, problem.roi_owner].astype(np.float64)
+    point_weight[point_weight.sum(axis=1) == 0] = 1.0
+    return cands.take(chosen), point_weight
+
+
+def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
+                  progress: ProgressFn, check: CheckFn, timing: dict[str, float],
+                  clock: Callable[[], float]) -> list[SceneMap]:
+    """Affine pool -> coarse selection -> outliers -> refinement -> local -> top-K valid maps."""
+    t0 = clock()
+    pool = affine_pool(problem.target, problem.roi, problem.reference, preset)
+    if len(pool.cost) == 0:
+        timing["affine"] = clock() - t0
+        return []
+    pool.cost = coarse_costs(pool, problem.roi_points, problem.roi_features, problem.ref_field)
+    keep = np.argsort(pool.cost, kind="stable")[:preset.k_coarse]
+    keep = keep[pool.cost[keep] < preset.coarse_max_cost]
+    if len(keep) == 0:
+        timing["affine"] = clock() - t0
+        return []
+    cands = merge_duplicates(pool.take(keep), problem.roi_points, preset.duplicate_distance)
+    cands, weight = _select_for_refinement(problem, cands, preset)
+    timing["affine"] = clock() - t0
+    check()
+    progress(0.45, "refining affine maps")
+
+    t0 = clock()
+    cands = refine_affine(cands, problem.roi_points, problem.roi_features, weight,
+                          problem.ref_field, preset, check)
+    timing["refine"] = clock() - t0
+    progress(0.7, "local displacements")
+
+    t0 = clock()
+    base = cands.warp(problem.roi_points)
+    delta = (optimise_displacements(base, problem.roi_features, weight, problem.ref_field,
+                                    preset, check)
+             if preset.local_steps > 0 else np.zeros_like(base))
+    maps = []
+    As = cands.A()
+    for c in range(len(cands.cost)):
+        maps.append(_final_map(problem, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
+                               preset))
+    timing["local"] = clock() - t0
+    return distinct_valid(maps, top_k, preset)
+
+
+def _final_map(problem: MapProblem, A: np.ndarray, b: np.ndarray, delta: np.ndarray,
+               weight: np.ndarray, affine_cost: float, preset: Preset) -> SceneMap:
+    """Fit the TPS to the inliers' displacements; keep it only if it lowers the cost."""
+    inlier = weight > 0
+    affine_only = SceneMap(A=A, b=b, control_points=np.zeros((0, 3)),
+                           displacements=np.zeros((0, 3)), smoothing=preset.tps_smoothing)
+    candidates = [(affine_cost, affine_only)]
+    if np.any(delta[inlier]):
+        local = SceneMap(A=A, b=b, control_points=problem.roi_points[inlier],
+                         displacements=delta[inlier], smoothing=preset.tps_smoothing)
+        y = local.apply(problem.roi_points)
+        cost, _ = problem.ref_field.cost_and_gradient(y, problem.roi_features, with_gradient=False)
+        candidates.append((float(np.sum(cost * weight) / np.sum(weight)), local))
+    cost, chosen = min(candidates, key=lambda cm: cm[0])
+    mapped = chosen.apply(problem.roi_points)
+    match = _matches(problem, A, b, preset.outlier_distance)
+    matches = {problem.target.object_ids[problem.roi[k]]:
+               (problem.reference.object_ids[m] if m is not None else None)
+               for k, m in enumerate(match)}
+    return SceneMap(A=A, b=b, control_points=chosen.control_points,
+                    displacements=chosen.displacements, smoothing=preset.tps_smoothing,
+                    cost=float(cost), matches=matches, roi_points=problem.roi_points.copy(),
+                    mapped_points=mapped)
+
+
+def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset) -> list[SceneMap]:
+    """The top-K maps below rho_valid whose mapped RoI points differ from every better one."""
+    chosen: list[SceneMap] = []
+    for m in sorted(maps, key=lambda m: m.cost):
+        if m.cost >= preset.rho_valid:
+            break
+        if all(np.mean(np.linalg.norm(m.mapped_points - c.mapped_points, axis=1))
+               >= preset.distinct_distance for c in chosen):
+            chosen.append(m)
+        if len(chosen) == top_k:
+            break
+    return chosen

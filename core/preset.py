@@ -1,0 +1,84 @@
+"""Parameter presets (``presets/*.json``): the field weights to use and the map-estimation settings.
+
+Field names follow the paper's symbols where it has them (K_coarse, rho_valid,
+lambda of the TPS fit); values recorded in a preset are what the estimator
+uses, so presets are the single place where the method is tuned.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import BadInput
+from .jsonio import read_json
+
+PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
+DEFAULT_PRESET = "default"
+
+
+@dataclass(frozen=True)
+class Preset:
+    """All settings of one estimator configuration."""
+
+    name: str
+    field_file: str                     # weight file, relative to the presets folder
+    description: str = ""
+    keypoints_per_object: int = 50      # FPS budget (supplement A.1)
+    idw_neighbours: int = 5             # reference field interpolation (method notes)
+    idw_softening: float = 0.05         # metres; keeps the interpolation's gradient bounded
+    n_yaw: int = 4                      # N_rot (supplement A.2)
+    mirrors: bool = True                # N_rfl: with and without an x-mirror
+    init_scale_range: tuple[float, float] = (0.67, 1.5)
+    k_coarse: int = 30                  # K_coarse
+    coarse_max_cost: float = 1.5        # candidates above this coarse cost are dropped
+    duplicate_distance: float = 0.1     # candidates whose warped RoI differ less are one
+    outlier_distance: float = 2.0       # Hungarian outlier threshold (supplement A.2)
+    max_refined: int = 12               # candidates refined after outlier rejection
+    refine_steps: int = 60              # Adam steps on yaw, translation, per-axis scale
+    refine_lr_translation: float = 0.02
+    refine_lr_yaw: float = 0.02
+    refine_lr_scale: float = 0.01
+    scale_bounds: tuple[float, float] = (0.5, 2.0)
+    local_steps: int = 60               # Adam steps on free per-point displacements
+    local_lr: float = 0.01
+    local_max_displacement: float = 0.5
+    tps_smoothing: float = 0.5          # lambda of Eq. A.2
+    rho_valid: float = 1.0              # validity threshold on the final cost
+    distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
+    trained: bool = False
+
+    @property
+    def field_path(self) -> Path:
+        return PRESET_DIR / self.field_file
+
+
+def available_presets() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.json"))
+
+
+def preset_from_json(data: Any, source: str) -> Preset:
+    if not isinstance(data, dict):
+        raise BadInput(f"{source}: a preset must be a JSON object")
+    fields = {f.name: f for f in dataclasses.fields(Preset)}
+    unknown = sorted(set(data) - set(fields) - {"format", "network"})
+    if unknown:
+        raise BadInput(f"{source}: unknown preset setting '{unknown[0]}'")
+    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items() if k in fields}
+    try:
+        return Preset(**values)
+    except TypeError as exc:
+        raise BadInput(f"{source}: {exc}") from None
+
+
+def load_preset(name: str | None = None) -> Preset:
+    """A bundled preset by name (``None``: the default), or a preset JSON file by path."""
+    name = name or DEFAULT_PRESET
+    path = Path(name)
+    if path.suffix != ".json":
+        path = PRESET_DIR / f"{name}.json"
+    if not path.is_file():
+        raise BadInput(f"--preset: no preset named '{name}' (available: "
+                       f"{', '.join(available_presets()) or 'none'})")
+    return preset_from_json(read_json(path), str(path))

@@ -1,0 +1,145 @@
+"""Keypoint sampling of paper §3.1 and supplement A.1.
+
+Each object of a scene is represented by a sparse set of keypoints: its mesh
+surface is sampled uniformly by area (about 10,000 samples) and farthest point
+sampling (FPS) keeps 50 of them, spread evenly over the object. Room corners
+``C`` come from the scene file when it has them; otherwise they are the 2-D
+convex hull of all points, placed at floor and at top height (CONTRACT §1).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+KEYPOINT_BUDGET = 50          # keypoints per object (supp. A.1)
+SURFACE_SAMPLES = 10_000      # uniform surface samples FPS chooses from (supp. A.1)
+FLAT_PADDING = 0.05           # metres added on each side of a flat derived room
+_FLAT_EXTENT = 1e-6           # an extent below this (metres) counts as flat
+
+
+def _as_points(points: np.ndarray, what: str) -> np.ndarray:
+    arr = np.asarray(points, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{what} must have shape (N, 3), got {arr.shape}")
+    return arr
+
+
+def sample_surface(vertices: np.ndarray, triangles: np.ndarray, count: int,
+                   rng: np.random.Generator) -> np.ndarray:
+    """``count`` points uniformly distributed over the surface of a triangle mesh.
+
+    A triangle is chosen with probability proportional to its area (cumulative
+    areas and a binary search), a point in it by the square-root barycentric
+    rule, which is uniform over the triangle. Zero-area triangles are never
+    chosen. A mesh without area (no triangles, or only degenerate ones) has no
+    surface to sample: its distinct vertices are returned instead, so the
+    result has fewer than ``count`` rows.
+    """
+    vertices = _as_points(vertices, "vertices")
+    triangles = np.asarray(triangles, dtype=np.int64)
+    if triangles.size == 0:
+        triangles = triangles.reshape(0, 3)
+    if triangles.ndim != 2 or triangles.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (T, 3), got {triangles.shape}")
+    if len(vertices) == 0:
+        raise ValueError("mesh has no vertices")
+    a = vertices[triangles[:, 0]]
+    ab = vertices[triangles[:, 1]] - a
+    ac = vertices[triangles[:, 2]] - a
+    areas = 0.5 * np.linalg.norm(np.cross(ab, ac), axis=1)
+    surface = np.flatnonzero(areas > 0.0)
+    if len(surface) == 0:
+        used = vertices[np.unique(triangles)] if len(triangles) else vertices
+        return np.unique(used, axis=0)
+    cumulative = np.cumsum(areas[surface])
+    picks = np.searchsorted(cumulative, rng.random(count) * cumulative[-1], side="right")
+    chosen = surface[np.minimum(picks, len(surface) - 1)]
+    r1, r2 = rng.random((2, count))
+    s = np.sqrt(r1)
+    return a[chosen] + (s * (1.0 - r2))[:, None] * ab[chosen] + (s * r2)[:, None] * ac[chosen]
+
+
+def farthest_point_sampling(points: np.ndarray, k: int) -> np.ndarray:
+    """Indices of ``min(k, N)`` points chosen by farthest point sampling.
+
+    Starts at the point farthest from the centroid (ties: lowest index); each
+    next point is the one farthest from all chosen so far (running minimum of
+    squared distances, ties: lowest index). The choice depends only on
+    distances, so it is the same after any rigid motion or mirror of the input
+    (up to floating-point ties). A chosen point is never chosen again, and a
+    duplicate of a chosen point only once no distinct point remains.
+    """
+    points = _as_points(points, "points")
+    n = min(max(int(k), 0), len(points))
+    chosen = np.empty(n, dtype=np.int64)
+    if n == 0:
+        return chosen
+    chosen[0] = np.argmax(np.sum((points - points.mean(axis=0)) ** 2, axis=1))
+    nearest = np.full(len(points), np.inf)   # squared distance to the nearest chosen point
+    for i in range(1, n):
+        previous = chosen[i - 1]
+        nearest = np.minimum(nearest, np.sum((points - points[previous]) ** 2, axis=1))
+        nearest[previous] = -1.0   # below every distance: never chosen again
+        chosen[i] = np.argmax(nearest)
+    return chosen
+
+
+def object_keypoints(points: np.ndarray, budget: int = KEYPOINT_BUDGET) -> np.ndarray:
+    """The keypoints of one object: an FPS subset of ``budget`` points, or all points when fewer."""
+    points = _as_points(points, "points")
+    if budget < 1:
+        raise ValueError(f"keypoint budget must be at least 1, got {budget}")
+    if len(points) <= budget:
+        return points.copy()
+    return points[farthest_point_sampling(points, budget)]
+
+
+def sample_mesh_keypoints(vertices: np.ndarray, triangles: np.ndarray,
+                          budget: int = KEYPOINT_BUDGET, surface_samples: int = SURFACE_SAMPLES,
+                          rng: np.random.Generator | None = None) -> np.ndarray:
+    """Keypoints of a mesh: uniform surface samples reduced by FPS (supp. A.1).
+
+    Without ``rng`` the samples come from a generator seeded with 0, so the
+    keypoints of a mesh are always the same.
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    return object_keypoints(sample_surface(vertices, triangles, surface_samples, rng), budget)
+
+
+def _bounding_ring(xy: np.ndarray) -> np.ndarray:
+    """Counter-clockwise corners of the xy bounding rectangle, flat axes padded."""
+    low, high = xy.min(axis=0), xy.max(axis=0)
+    flat = (high - low) < _FLAT_EXTENT
+    low = np.where(flat, low - FLAT_PADDING, low)
+    high = np.where(flat, high + FLAT_PADDING, high)
+    return np.array([[low[0], low[1]], [high[0], low[1]], [high[0], high[1]], [low[0], high[1]]])
+
+
+def _footprint_ring(xy: np.ndarray) -> np.ndarray:
+    """Counter-clockwise 2-D convex hull of ``xy``; the bounding rectangle when it has no area."""
+    distinct = np.unique(xy, axis=0)
+    if len(distinct) >= 3:
+        try:
+            hull = ConvexHull(distinct)
+        except QhullError:   # all points on one line
+            hull = None
+        if hull is not None and hull.volume > _FLAT_EXTENT ** 2:
+            return distinct[hull.vertices]
+    return _bounding_ring(distinct)
+
+
+def derive_corners(points: np.ndarray) -> np.ndarray:
+    """Room corners for a scene file without any (CONTRACT §1): (2H, 3).
+
+    The convex hull ring of all points seen from above, first at floor height
+    (lowest z), then the same ring at top height (highest z). Fewer than three
+    distinct footprint points, or collinear ones, give the xy bounding
+    rectangle instead, padded by ``FLAT_PADDING`` along any flat axis.
+    """
+    points = _as_points(points, "points")
+    if len(points) == 0:
+        raise ValueError("cannot derive room corners from no points")
+    ring = _footprint_ring(points[:, :2])
+    floor = np.full((len(ring), 1), points[:, 2].min())
+    top = np.full((len(ring), 1), points[:, 2].max())
+    return np.vstack([np.hstack([ring, floor]), np.hstack([ring, top])])

@@ -1,0 +1,26 @@
+"""Write the seeded untrained descriptor network used before (and as an ablation of) training.
+
+Run: ``python tools/make_untrained_preset.py`` (needs torch). The network size
+is the one chosen from measurements for this CPU (see presets/MODEL_CARD.md).
+"""
+from __future__ import annotations
+
+from core.field import FieldConfig, save_field
+from core.field_torch import seeded_field
+from core.labels import NUM_CLASSES
+from core.preset import PRESET_DIR
+
+NETWORK = dict(radius=0.75, max_tokens=32, dist_hidden=16, dist_dim=32, sem_dim=32,
+               layers=3, heads=4, ff=128, out_dim=128)
+
+
+def main() -> None:
+    cfg = FieldConfig(num_classes=NUM_CLASSES, **NETWORK)
+    weights = seeded_field(cfg, seed=0, meta={"trained": False,
+                                              "note": "seeded untrained network (torch default init, seed 0)"})
+    save_field(weights, PRESET_DIR / "field_untrained.npz")
+    print(f"wrote {PRESET_DIR / 'field_untrained.npz'}")
+
+
+if __name__ == "__main__":
+    main()
