@@ -71,9 +71,11 @@ def roi_keypoints(kp: KeypointScene, roi: list[int]) -> tuple[np.ndarray, np.nda
 class Estimator:
     """Neural contextual scene maps with one preset; reusable across many estimates."""
 
-    def __init__(self, preset: Preset, field: Field | None = None, cache_size: int = 4) -> None:
+    def __init__(self, preset: Preset, field: Field | None = None, backend: str = "numpy",
+                 cache_size: int = 4) -> None:
         self.preset = preset
-        self.field: Field = field if field is not None else DescriptorField(load_field(preset.field_path))
+        self.field: Field = (field if field is not None
+                             else DescriptorField(load_field(preset.field_path), backend=backend))
         self._cache: OrderedDict[str, InterpolatedField] = OrderedDict()
         self._cache_size = cache_size
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -236,16 +237,42 @@ def forward(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray:
     return out / np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-12)
 
 
+def torch_available() -> bool:
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 @dataclass(frozen=True)
 class DescriptorField:
-    """The learned field as a callable on (scene keypoints, query points)."""
+    """The learned field as a callable on (scene keypoints, query points).
+
+    ``backend`` "numpy" (always available) or "torch" (the same network in torch,
+    faster on CPU; parity with numpy is tested); "auto" picks torch when installed.
+    """
 
     weights: FieldWeights
+    backend: str = "numpy"
     chunk: int = 1024
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("numpy", "torch", "auto"):
+            raise ValueError(f"unknown field backend {self.backend!r}")
+        if self.backend == "auto":
+            object.__setattr__(self, "backend", "torch" if torch_available() else "numpy")
 
     @property
     def dim(self) -> int:
         return self.weights.config.out_dim
+
+    @cached_property
+    def _forward(self):
+        if self.backend == "torch":
+            from .field_torch import numpy_interface
+            return numpy_interface(self.weights)
+        return lambda nb: forward(self.weights, nb)
 
     def describe(self, kp: "KeypointScene", queries: np.ndarray) -> np.ndarray:
         """D(q; S, r) for (Q, 3) queries, evaluated in chunks to bound memory."""
@@ -254,5 +281,5 @@ class DescriptorField:
         out = np.empty((len(q), cfg.out_dim), dtype=np.float32)
         for s in range(0, len(q), self.chunk):
             nb = gather_neighbourhoods(kp, q[s:s + self.chunk], cfg.radius, cfg.max_tokens)
-            out[s:s + self.chunk] = forward(self.weights, nb)
+            out[s:s + self.chunk] = self._forward(nb)
         return out

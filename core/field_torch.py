@@ -11,6 +11,7 @@ only training and the optional fast path use this module.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 import torch
@@ -125,3 +126,14 @@ def seeded_field(cfg: FieldConfig, seed: int, meta: dict | None = None) -> Field
     """An untrained network with torch's default initialisation under a fixed seed."""
     torch.manual_seed(seed)
     return export_weights(TorchDescriptorField(cfg), meta)
+
+
+def numpy_interface(weights: FieldWeights) -> Callable[[Neighbourhoods], np.ndarray]:
+    """The network in torch behind the numpy forward's signature (inference fast path)."""
+    model = load_weights(weights).eval()
+
+    def run(nb: Neighbourhoods) -> np.ndarray:
+        with torch.inference_mode():
+            return model(*neighbourhood_tensors(nb)).numpy()
+
+    return run

@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree
 
 from .keypoints import KeypointScene
 from .preset import Preset
-from .scenemap import SceneMap
+from .scenemap import SceneMap, tps_fittable
 
 ProgressFn = Callable[[float, str], None]
 CheckFn = Callable[[], None]
@@ -54,35 +54,45 @@ class InterpolatedField:
     def __post_init__(self) -> None:
         object.__setattr__(self, "tree", cKDTree(self.points))
 
-    def _weights(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def nearest(self, y: np.ndarray) -> np.ndarray:
+        """Indices (M, k) of the keypoints nearest to each point."""
         k = min(self.neighbours, len(self.points))
-        dist, idx = self.tree.query(y, k=k)
-        dist, idx = dist.reshape(len(y), k), idx.reshape(len(y), k)
-        w = 1.0 / (dist ** 2 + self.softening ** 2)
-        return w, idx, dist
+        _, idx = self.tree.query(y, k=k)
+        return idx.reshape(len(y), k)
+
+    def _weights(self, y: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        d2 = np.sum((y[:, None, :] - self.points[idx]) ** 2, axis=2)
+        return (1.0 / (d2 + self.softening ** 2)).astype(np.float32)
 
     def value(self, y: np.ndarray) -> np.ndarray:
-        w, idx, _ = self._weights(y)
-        w = w / w.sum(axis=1, keepdims=True)
+        idx = self.nearest(y)
+        w = self._weights(y, idx)
+        w /= w.sum(axis=1, keepdims=True)
         return np.einsum("mk,mkd->md", w, self.features[idx])
 
-    def cost_and_gradient(self, y: np.ndarray, target: np.ndarray,
-                          with_gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-        """Per-point cost c = |f_t - g(y)| and dc/dy, for (M, 3) points and (M, D) targets."""
-        w, idx, _ = self._weights(y)
+    def cost_and_gradient(self, y: np.ndarray, target: np.ndarray, with_gradient: bool = True,
+                          idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Per-point cost c = |f_t - g(y)| and dc/dy, for (M, 3) points and (M, D) targets.
+
+        ``idx`` may pass neighbour sets found a few optimisation steps earlier: the
+        points move by millimetres per step, and the weights are always exact.
+        """
+        idx = self.nearest(y) if idx is None else idx
+        w = self._weights(y, idx)
         wsum = w.sum(axis=1, keepdims=True)
         feats = self.features[idx]                                   # (M, k, D)
         g = np.einsum("mk,mkd->md", w / wsum, feats)
         e = target - g
         c = np.linalg.norm(e, axis=1)
         if not with_gradient:
-            return c, None
+            return c.astype(np.float64), None
         # dg/dy = sum_j (f_j - g) (dw_j/dy)^T / W,  dw_j/dy = -2 w_j^2 (y - k_j)
         diff = y[:, None, :] - self.points[idx]                      # (M, k, 3)
-        dw = -2.0 * (w ** 2)[:, :, None] * diff
-        proj = np.einsum("md,mkd->mk", e, feats - g[:, None, :]) / np.maximum(c, 1e-9)[:, None]
+        dw = -2.0 * (w.astype(np.float64) ** 2)[:, :, None] * diff
+        ef = np.einsum("md,mkd->mk", e, feats) - np.einsum("md,md->m", e, g)[:, None]
+        proj = ef / np.maximum(c, 1e-9)[:, None]
         grad = -np.einsum("mk,mkc->mc", proj, dw) / wsum
-        return c, grad
+        return c.astype(np.float64), grad
 
 
 # ----------------------------------------------------------------------------------------
@@ -258,11 +268,15 @@ class Adam:
         return x - self.lr * mhat / (np.sqrt(vhat) + 1e-8)
 
 
+NEIGHBOUR_REFRESH = 4   # optimisation steps between kNN searches (points move mm per step)
+
+
 def _masked_mean_cost(ref_field: InterpolatedField, y: np.ndarray, feats: np.ndarray,
-                      weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                      weight: np.ndarray, idx: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean cost per candidate and its gradient per point, y: (C, N, 3)."""
     c, n = y.shape[:2]
-    cost, grad = ref_field.cost_and_gradient(y.reshape(-1, 3), np.tile(feats, (c, 1)))
+    cost, grad = ref_field.cost_and_gradient(y.reshape(-1, 3), np.tile(feats, (c, 1)), idx=idx)
     cost, grad = cost.reshape(c, n), grad.reshape(c, n, 3)
     norm = weight.sum(axis=1, keepdims=True)
     return (cost * weight).sum(axis=1) / norm[:, 0], grad * (weight / norm)[:, :, None]
@@ -279,13 +293,16 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, roi_features: np.nd
     m = np.ones((len(yaw), 3))
     m[:, 0] = np.where(cands.mirror, -1.0, 1.0)
     lo, hi = preset.scale_bounds
+    idx = None
     for step in range(preset.refine_steps):
         if step % 10 == 0:
             check()
         R = rotation_z(yaw)
         A = R * (sigma * m)[:, None, :]
         y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
-        _, g = _masked_mean_cost(ref_field, y, roi_features, weight)
+        if step % NEIGHBOUR_REFRESH == 0:
+            idx = ref_field.nearest(y.reshape(-1, 3))
+        _, g = _masked_mean_cost(ref_field, y, roi_features, weight, idx)
         dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
         dR = np.zeros_like(R)                                    # dR/dyaw
         dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
@@ -296,8 +313,7 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, roi_features: np.nd
         sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
         b = opt_b.step(b, g.sum(axis=1))
     out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy())
-    y = out.warp(roi_points)
-    out.cost, _ = _masked_mean_cost(ref_field, y, roi_features, weight)
+    out.cost, _ = _masked_mean_cost(ref_field, out.warp(roi_points), roi_features, weight)
     return out
 
 
@@ -307,10 +323,14 @@ def optimise_displacements(base: np.ndarray, roi_features: np.ndarray, weight: n
     """Free per-point displacements delta minimising Eq. 6 (supplement A.3), (C, N, 3)."""
     delta = np.zeros_like(base)
     opt = Adam.like(delta, preset.local_lr)
+    idx = None
     for step in range(preset.local_steps):
         if step % 10 == 0:
             check()
-        _, g = _masked_mean_cost(ref_field, base + delta, roi_features, weight)
+        y = base + delta
+        if step % NEIGHBOUR_REFRESH == 0:
+            idx = ref_field.nearest(y.reshape(-1, 3))
+        _, g = _masked_mean_cost(ref_field, y, roi_features, weight, idx)
         # per-point steps: the mean's 1/N factor would only rescale Adam's moments
         delta = opt.step(delta, g)
         norm = np.linalg.norm(delta, axis=2, keepdims=True)
@@ -395,17 +415,34 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
     progress(0.7, "local displacements")
 
     t0 = clock()
+    cands, weight = _best_distinct(cands, weight, problem.roi_points, top_k, preset)
     base = cands.warp(problem.roi_points)
     delta = (optimise_displacements(base, problem.roi_features, weight, problem.ref_field,
                                     preset, check)
              if preset.local_steps > 0 else np.zeros_like(base))
-    maps = []
     As = cands.A()
-    for c in range(len(cands.cost)):
-        maps.append(_final_map(problem, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
-                               preset))
+    maps = [_final_map(problem, As[c], cands.b[c], delta[c], weight[c], cands.cost[c], preset)
+            for c in range(len(cands.cost))]
     timing["local"] = clock() - t0
     return distinct_valid(maps, top_k, preset)
+
+
+def _best_distinct(cands: Candidates, weight: np.ndarray, roi_points: np.ndarray, top_k: int,
+                   preset: Preset) -> tuple[Candidates, np.ndarray]:
+    """The refined candidates worth a local stage: the cheapest distinct ones, one spare."""
+    order = np.argsort(cands.cost, kind="stable")
+    order = order[cands.cost[order] < preset.rho_valid] if np.any(cands.cost < preset.rho_valid) \
+        else order[:1]
+    warped = cands.warp(roi_points)
+    keep: list[int] = []
+    for c in order:
+        if all(np.mean(np.linalg.norm(warped[c] - warped[k], axis=1)) >= preset.distinct_distance
+               for k in keep):
+            keep.append(int(c))
+        if len(keep) == top_k + 1:
+            break
+    sel = np.array(keep, dtype=int)
+    return cands.take(sel), weight[sel]
 
 
 def _final_map(problem: MapProblem, A: np.ndarray, b: np.ndarray, delta: np.ndarray,
@@ -415,7 +452,7 @@ def _final_map(problem: MapProblem, A: np.ndarray, b: np.ndarray, delta: np.ndar
     affine_only = SceneMap(A=A, b=b, control_points=np.zeros((0, 3)),
                            displacements=np.zeros((0, 3)), smoothing=preset.tps_smoothing)
     candidates = [(affine_cost, affine_only)]
-    if np.any(delta[inlier]):
+    if np.any(delta[inlier]) and tps_fittable(problem.roi_points[inlier]):
         local = SceneMap(A=A, b=b, control_points=problem.roi_points[inlier],
                          displacements=delta[inlier], smoothing=preset.tps_smoothing)
         y = local.apply(problem.roi_points)

@@ -21,6 +21,14 @@ from .errors import BadInput
 TPS_KERNEL = "thin_plate_spline"
 
 
+def tps_fittable(points: np.ndarray) -> bool:
+    """A degree-1 TPS needs control points spanning 3-D space (four not coplanar)."""
+    if len(points) < 4:
+        return False
+    centred = points - points.mean(axis=0)
+    return bool(np.linalg.svd(centred, compute_uv=False)[-1] > 1e-6 * max(1.0, len(points)))
+
+
 @dataclass(frozen=True)
 class SceneMap:
     """One estimated scene analogy: a dense map plus what it was estimated from."""

@@ -1,0 +1,107 @@
+"""Descriptor field: invariances, numpy/torch parity, weight files without pickle."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.errors import BadInput
+from core.field import (DescriptorField, FieldConfig, gather_neighbourhoods, load_field,
+                        parameter_shapes, save_field)
+from core.keypoints import build_keypoint_scene
+from core.labels import NUM_CLASSES
+from core.preset import load_preset
+from core.scene import Scene, SceneObject
+from core.synthetic import RigidMotion
+
+SMALL = FieldConfig(num_classes=NUM_CLASSES, layers=2, heads=4, ff=32, out_dim=16, max_tokens=12)
+
+
+@pytest.fixture(scope="module")
+def weights():
+    return load_field(load_preset("untrained").field_path)
+
+
+def moved(scene: Scene, motion: RigidMotion) -> Scene:
+    return Scene(tuple(SceneObject(o.id, o.label, motion.apply(o.points)) for o in scene.objects),
+                 None if scene.corners is None else motion.apply(scene.corners))
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_field_invariant_to_rigid_motion_and_mirror(pair, weights, mirror):
+    target, _, _ = pair
+    motion = RigidMotion(0.7, np.array([3.0, -2.0, 0.5]), mirror)
+    field = DescriptorField(weights)
+    kp, _ = build_keypoint_scene(target)
+    kp2, _ = build_keypoint_scene(moved(target, motion))
+    rng = np.random.default_rng(1)
+    queries = np.concatenate([kp.points[::7], rng.uniform([0, 0, 0], [8, 8, 2], (200, 3))])
+    d1 = field.describe(kp, queries)
+    d2 = field.describe(kp2, motion.apply(queries))
+    assert np.abs(d1 - d2).max() < 1e-4
+    # and the field is not trivially constant: different places differ
+    assert np.linalg.norm(d1 - d1.mean(axis=0), axis=1).mean() > 0.05
+
+
+def test_outputs_unit_length(pair, weights):
+    kp, _ = build_keypoint_scene(pair[0])
+    d = DescriptorField(weights).describe(kp, kp.points[:100])
+    assert d.shape == (100, weights.config.out_dim)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-5)
+
+
+def test_neighbourhood_cap_is_the_nearest_and_deterministic(pair):
+    kp, _ = build_keypoint_scene(pair[0])
+    q = kp.points[:50] + 0.01
+    nb = gather_neighbourhoods(kp, q, radius=0.75, max_tokens=8)
+    nb2 = gather_neighbourhoods(kp, q, radius=0.75, max_tokens=8)
+    assert np.array_equal(nb.distance, nb2.distance) and np.array_equal(nb.mask, nb2.mask)
+    d_all = np.linalg.norm(q[:, None] - kp.points[None], axis=2)
+    for i in range(len(q)):
+        inside = np.sort(d_all[i][d_all[i] < 0.75])[:8] / 0.75
+        np.testing.assert_allclose(nb.distance[i][nb.mask[i]], inside, atol=1e-6)
+    far = gather_neighbourhoods(kp, np.array([[100.0, 100.0, 100.0]]), 0.75, 8)
+    assert not far.mask.any()
+
+
+def test_torch_and_numpy_agree(pair):
+    torch_field = pytest.importorskip("core.field_torch")
+    cfg = FieldConfig(num_classes=NUM_CLASSES)
+    w = torch_field.seeded_field(cfg, seed=3)
+    kp, _ = build_keypoint_scene(pair[0])
+    rng = np.random.default_rng(0)
+    q = np.concatenate([kp.points, rng.uniform(-1, 9, (300, 3))])
+    a = DescriptorField(w, backend="numpy").describe(kp, q)
+    b = DescriptorField(w, backend="torch").describe(kp, q)
+    assert np.abs(a - b).max() < 1e-5
+    # export -> load_weights -> export is lossless
+    again = torch_field.export_weights(torch_field.load_weights(w))
+    for k in w.arrays:
+        assert np.array_equal(w.arrays[k], again.arrays[k])
+
+
+def test_weight_file_round_trip(tmp_path):
+    from core.field_torch import seeded_field
+    w = seeded_field(SMALL, seed=1, meta={"trained": False})
+    path = tmp_path / "w.npz"
+    save_field(w, path)
+    back = load_field(path)
+    assert back.config == SMALL and back.meta == {"trained": False}
+    assert set(back.arrays) == set(parameter_shapes(SMALL))
+
+
+def test_weight_file_never_unpickles(tmp_path):
+    path = tmp_path / "evil.npz"
+    np.savez(path, __header__=np.array([{"format": "x"}], dtype=object))
+    with pytest.raises(BadInput, match="not a field weight file"):
+        load_field(path)
+
+
+def test_weight_file_shape_mismatch_is_reported(tmp_path):
+    from core.field_torch import seeded_field
+    w = seeded_field(SMALL, seed=1)
+    arrays = dict(w.arrays)
+    arrays["head.w"] = arrays["head.w"][:, :3]
+    path = tmp_path / "bad.npz"
+    save_field(type(w)(w.config, arrays, {}), path)
+    with pytest.raises(BadInput, match="head.w"):
+        load_field(path)

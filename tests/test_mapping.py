@@ -1,0 +1,133 @@
+"""Map estimation: known-map recovery with any weights, unmappable cases, TPS, top-K, cancel."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from core.estimator import Cancelled, Estimator
+from core.field import DescriptorField, FieldConfig
+from core.labels import NUM_CLASSES
+from core.preset import load_preset
+from core.scene import Scene, SceneObject
+from core.scenemap import SceneMap
+from conftest import desk_pair
+
+ROI = ["Desk", "Chair", "Lamp"]
+
+
+def pcp(scene_map: SceneMap, truth: np.ndarray, alpha: float) -> float:
+    return float(np.mean(np.linalg.norm(scene_map.mapped_points - truth, axis=1) < alpha))
+
+
+@pytest.fixture(scope="module")
+def estimator():
+    return Estimator(load_preset("untrained"))
+
+
+@pytest.mark.parametrize("seed,yaw,mirror", [(0, 1.1, True), (1, -2.4, False), (2, 0.4, True)])
+def test_moved_mirrored_copy_is_mapped(estimator, seed, yaw, mirror):
+    target, reference, motion = desk_pair(seed, yaw, mirror)
+    est = estimator.estimate(target, reference, ROI, top_k=3)
+    assert est.status == "mapped"
+    best = est.maps[0]
+    assert pcp(best, motion.apply(best.roi_points), 0.1) >= 0.95
+    assert best.matches == {k: "ref_" + k for k in ROI}
+    assert np.linalg.det(best.A) < 0 if mirror else np.linalg.det(best.A) > 0
+    assert [m.cost for m in est.maps] == sorted(m.cost for m in est.maps)
+
+
+def test_any_weights_work_for_exact_copies(pair):
+    """The recovery rests on the field's invariance, not on what it learned."""
+    from core.field_torch import seeded_field
+    target, reference, motion = pair
+    w = seeded_field(FieldConfig(num_classes=NUM_CLASSES, layers=2, heads=4, ff=64,
+                                 out_dim=64), seed=11)
+    est = Estimator(load_preset("untrained"), field=DescriptorField(w)).estimate(
+        target, reference, ROI)
+    assert est.status == "mapped"
+    assert pcp(est.maps[0], motion.apply(est.maps[0].roi_points), 0.1) >= 0.95
+
+
+def test_reference_without_roi_labels_is_unmappable(estimator, pair):
+    target, reference, _ = pair
+    stripped = Scene(tuple(o for o in reference.objects
+                           if o.label not in {"desk", "chair", "lamp"}), None, "ref")
+    est = estimator.estimate(target, stripped, ROI, top_k=3)
+    assert est.status == "unmappable" and est.maps == []
+    assert any("no object with a label" in w for w in est.warnings)
+
+
+def test_strict_validity_threshold_makes_unmappable(pair):
+    target, reference, _ = pair
+    preset = dataclasses.replace(load_preset("untrained"), rho_valid=1e-6)
+    assert Estimator(preset).estimate(target, reference, ROI).status == "unmappable"
+
+
+def test_deterministic_and_reference_features_reused(estimator, pair):
+    target, reference, _ = pair
+    a = estimator.estimate(target, reference, ROI, top_k=2, seed=4)
+    b = estimator.estimate(target, reference, ROI, top_k=2, seed=4)
+    assert len(a.maps) == len(b.maps)
+    for m, n in zip(a.maps, b.maps):
+        assert np.array_equal(m.mapped_points, n.mapped_points) and m.cost == n.cost
+    assert b.timing_s["features"] < a.timing_s["features"] + 1.0
+
+
+def test_top_k_maps_are_distinct(estimator, pair):
+    target, reference, _ = pair
+    est = estimator.estimate(target, reference, ROI, top_k=4)
+    for i, m in enumerate(est.maps):
+        for n in est.maps[:i]:
+            assert np.mean(np.linalg.norm(m.mapped_points - n.mapped_points, axis=1)) >= 0.3
+
+
+def test_cancel_stops_estimation(estimator, pair):
+    target, reference, _ = pair
+    calls = []
+
+    def cancel() -> bool:
+        calls.append(1)
+        return len(calls) > 2
+
+    with pytest.raises(Cancelled):
+        estimator.estimate(target, reference, ROI, cancel=cancel)
+
+
+def test_progress_reported_in_order(estimator, pair):
+    target, reference, _ = pair
+    seen = []
+    estimator.estimate(target, reference, ROI, progress=lambda f, phase: seen.append(f))
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen)
+
+
+def test_outlier_object_is_rejected(estimator, pair):
+    """An RoI object whose label the reference lacks near the group maps to None."""
+    target, reference, motion = pair
+    sofa = SceneObject("Pouf", "ottoman", target.get("Desk").points + np.array([0.0, 1.2, 0.0]))
+    target2 = Scene(target.objects + (sofa,), None, "t")
+    est = estimator.estimate(target2, reference, ROI + ["Pouf"])
+    assert est.status == "mapped"
+    assert est.maps[0].matches["Pouf"] is None
+    assert est.maps[0].matches["Desk"] == "ref_Desk"
+
+
+def test_tps_reproduces_known_smooth_deformation():
+    rng = np.random.default_rng(0)
+    ctrl = rng.uniform(-1, 1, (200, 3))
+
+    def bend(p: np.ndarray) -> np.ndarray:
+        return np.stack([0.1 * np.sin(p[:, 1]), 0.05 * p[:, 0] ** 2, 0.02 * p[:, 0] * p[:, 1]], axis=1)
+
+    m = SceneMap(A=np.eye(3), b=np.zeros(3), control_points=ctrl, displacements=bend(ctrl),
+                 smoothing=1e-6)
+    probe = rng.uniform(-0.8, 0.8, (300, 3))
+    err = np.linalg.norm(m.apply(probe) - (probe + bend(probe)), axis=1)
+    assert err.max() < 0.01
+    smooth = dataclasses.replace(m, smoothing=0.5)
+    err_s = np.linalg.norm(smooth.apply(probe) - (probe + bend(probe)), axis=1)
+    assert err_s.mean() < 0.03          # lambda = 0.5 smooths but stays close
+    jac = m.jacobian(probe[:5])
+    assert jac.shape == (5, 3, 3)
+    np.testing.assert_allclose(jac[:, 1, 0], 0.1 * probe[:5, 0], atol=0.02)  # d(bend_y)/dx
