@@ -38,6 +38,7 @@ class FieldConfig:
     num_classes: int
     radius: float = 0.75
     max_tokens: int = 32
+    context_points: int = 16          # keypoints per object the field sees as context
     dist_hidden: int = 16
     dist_dim: int = 32
     sem_dim: int = 32
@@ -147,7 +148,12 @@ class Neighbourhoods:
 
 def gather_neighbourhoods(kp: "KeypointScene", queries: np.ndarray, radius: float,
                           max_tokens: int) -> Neighbourhoods:
-    """The nearest ``max_tokens`` keypoints within ``radius`` of each query (deterministic cap)."""
+    """The nearest ``max_tokens`` keypoints within ``radius`` of each query (deterministic cap).
+
+    Callers pass the scene's context keypoints (``KeypointScene.context``): a
+    coarser sampling per object, so that the capped token set spans the
+    neighbouring objects rather than only the nearest surface.
+    """
     q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
     k = min(max_tokens, len(kp.points))
     if k == 0 or len(q) == 0:
@@ -280,6 +286,7 @@ class DescriptorField:
         q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
         out = np.empty((len(q), cfg.out_dim), dtype=np.float32)
         for s in range(0, len(q), self.chunk):
-            nb = gather_neighbourhoods(kp, q[s:s + self.chunk], cfg.radius, cfg.max_tokens)
+            nb = gather_neighbourhoods(kp.context(cfg.context_points), q[s:s + self.chunk],
+                                       cfg.radius, cfg.max_tokens)
             out[s:s + self.chunk] = self._forward(nb)
         return out

@@ -27,6 +27,21 @@ class KeypointScene:
     owner: np.ndarray         # (M,) int64 object index, -1 for corners
     object_ids: tuple[str, ...]
     labels: tuple[str, ...]   # vocabulary label per object
+    rank: np.ndarray | None = None  # (M,) farthest-point-sampling order within the object
+
+    def context(self, per_object: int) -> "KeypointScene":
+        """The coarser scene of the first ``per_object`` FPS keypoints of each object.
+
+        FPS prefixes are themselves farthest point samplings, so this is the same
+        scene at a lower budget; corners are always kept. Memoised per budget.
+        """
+        cache = self.__dict__.setdefault("_contexts", {})
+        if per_object not in cache:
+            keep = (self.owner < 0) | (self.rank < per_object)
+            cache[per_object] = KeypointScene(self.points[keep], self.classes[keep],
+                                              self.owner[keep], self.object_ids, self.labels,
+                                              self.rank[keep])
+        return cache[per_object]
 
     @cached_property
     def tree(self) -> cKDTree:
@@ -54,7 +69,7 @@ class KeypointScene:
 def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene, list[str]]:
     """Keypoints of every object (FPS to ``budget``) plus the room corners; returns warnings too."""
     warnings: list[str] = []
-    pts, classes, owner, labels = [], [], [], []
+    pts, classes, owner, labels, rank = [], [], [], [], []
     for i, obj in enumerate(scene.objects):
         label, warning = resolve_label(obj.label, obj.id)
         if warning:
@@ -63,6 +78,7 @@ def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene,
         pts.append(kp)
         classes.append(np.full(len(kp), class_index(label), dtype=np.int64))
         owner.append(np.full(len(kp), i, dtype=np.int64))
+        rank.append(np.arange(len(kp), dtype=np.int64))
         labels.append(label)
     corners = scene.corners
     if corners is None:
@@ -71,7 +87,8 @@ def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene,
     pts.append(np.asarray(corners, dtype=np.float64).reshape(-1, 3))
     classes.append(np.zeros(len(pts[-1]), dtype=np.int64))  # class 0: corner
     owner.append(np.full(len(pts[-1]), -1, dtype=np.int64))
+    rank.append(np.zeros(len(pts[-1]), dtype=np.int64))
     kps = KeypointScene(points=np.concatenate(pts), classes=np.concatenate(classes),
                         owner=np.concatenate(owner), object_ids=tuple(scene.ids),
-                        labels=tuple(labels))
+                        labels=tuple(labels), rank=np.concatenate(rank))
     return kps, warnings

@@ -10,7 +10,7 @@ from core.field_torch import seeded_field
 from core.labels import NUM_CLASSES
 from core.preset import PRESET_DIR
 
-NETWORK = dict(radius=0.75, max_tokens=32, dist_hidden=16, dist_dim=32, sem_dim=32,
+NETWORK = dict(radius=0.75, max_tokens=32, context_points=16, dist_hidden=16, dist_dim=32, sem_dim=32,
                layers=3, heads=4, ff=128, out_dim=128)
 
 

@@ -1,0 +1,252 @@
+"""``python -m core.train``: contrastive training of the descriptor field (paper §3.2.1, Eq. 2).
+
+Each step draws scene triplets (S, S+, S-) from the training rooms
+(``triplets.py``): query points q in S, their counterparts q+ in S+ and the
+same locations in S-. The InfoNCE loss with temperature tau (Eq. 2)
+    L = -log exp(D(q;S).D(q+;S+)/tau) / sum_{S~ in {S+, S-}} exp(D(q;S).D(q+;S~)/tau)
+pulls the field to agree on positive pairs and disagree on the perturbed
+negatives. Adam (lr 1e-4), a fixed seed, checkpoints with resume, validation on
+held-out rooms, and export of the weights to the plain array format of
+``field.py``. Multi-process training through torch.distributed (DDP, gloo on
+CPU): ``torchrun --nproc_per_node 2 -m core.train ...``. Imports torch.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch import nn
+
+from .datasets import load_rooms
+from .field import FieldConfig, Neighbourhoods, gather_neighbourhoods, load_field, save_field
+from .field_torch import TorchDescriptorField, export_weights, neighbourhood_tensors
+from .keypoints import build_keypoint_scene
+from .labels import NUM_CLASSES
+from .preset import load_preset
+from .scene import Scene
+from .shapes import ShapeLibrary
+from .triplets import Triplet, make_triplet
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that defines a training run (recorded in checkpoints and the model card)."""
+
+    iterations: int = 20000
+    batch_triplets: int = 4           # paper: 4 triplets
+    queries_per_triplet: int = 32     # paper: 32 queries
+    lr: float = 1e-4
+    lr_drop_at: float = 0.4           # lr x 0.2 at 40 % (reference code)
+    tau: float = 0.2
+    dropout: float = 0.1
+    seed: int = 0
+    validate_every: int = 500
+    checkpoint_every: int = 500
+    val_triplets: int = 64
+    keypoints_per_object: int = 50
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Gathered neighbourhoods of a batch: anchor, positive and negative queries."""
+
+    anchor: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    positive: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    negative: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+
+
+def _gather(scene: Scene, queries: np.ndarray, cfg: FieldConfig, budget: int):
+    kp, _ = build_keypoint_scene(scene, budget)
+    return gather_neighbourhoods(kp.context(cfg.context_points), queries, cfg.radius, cfg.max_tokens)
+
+
+def _stack(nbs: list) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    k = max(nb.distance.shape[1] for nb in nbs)
+
+    def pad(a: np.ndarray, value) -> np.ndarray:
+        return np.pad(a, ((0, 0), (0, k - a.shape[1])), constant_values=value)
+
+    merged = Neighbourhoods(np.concatenate([pad(nb.distance, 0.0) for nb in nbs]),
+                            np.concatenate([pad(nb.classes, 0) for nb in nbs]),
+                            np.concatenate([pad(nb.mask, False) for nb in nbs]))
+    return neighbourhood_tensors(merged)
+
+
+def make_batch(triplets: list[Triplet], cfg: FieldConfig, budget: int, queries: int,
+               rng: np.random.Generator) -> Batch:
+    """Neighbourhoods of ``queries`` sampled query pairs per triplet."""
+    a, p, n = [], [], []
+    for t in triplets:
+        pick = rng.choice(len(t.queries), size=min(queries, len(t.queries)), replace=False)
+        a.append(_gather(t.anchor, t.queries[pick], cfg, budget))
+        p.append(_gather(t.positive, t.queries_pos[pick], cfg, budget))
+        n.append(_gather(t.negative, t.queries_pos[pick], cfg, budget))
+    return Batch(_stack(a), _stack(p), _stack(n))
+
+
+def info_nce(model: nn.Module, batch: Batch, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eq. 2 with S~ in {S+, S-}; returns the loss and the contrastive accuracy."""
+    fa = model(*batch.anchor)
+    fp = model(*batch.positive)
+    fn = model(*batch.negative)
+    logits = torch.stack([(fa * fp).sum(-1), (fa * fn).sum(-1)], dim=1) / tau
+    loss = nn.functional.cross_entropy(logits, torch.zeros(len(logits), dtype=torch.long))
+    accuracy = (logits[:, 0] > logits[:, 1]).float().mean()
+    return loss, accuracy
+
+
+def _triplets(rooms: list[Scene], shapes: ShapeLibrary, count: int,
+              rng: np.random.Generator) -> list[Triplet]:
+    return [make_triplet(rooms[int(rng.integers(len(rooms)))], shapes, rng) for _ in range(count)]
+
+
+def validate(model: nn.Module, val: list[Batch], tau: float) -> dict[str, float]:
+    model.eval()
+    with torch.no_grad():
+        stats = [info_nce(model, b, tau) for b in val]
+    model.train()
+    return {"val_loss": float(np.mean([s[0].item() for s in stats])),
+            "val_accuracy": float(np.mean([s[1].item() for s in stats]))}
+
+
+def _progress(step: int, total: int, loss: float, acc: float, started: float, extra: str = "") -> None:
+    done = step / total
+    bar = "#" * int(30 * done) + "-" * (30 - int(30 * done))
+    rate = step / max(time.time() - started, 1e-9)
+    eta = (total - step) / max(rate, 1e-9)
+    sys.stderr.write(f"\r[{bar}] {step}/{total} loss {loss:.4f} acc {acc:.3f} "
+                     f"{rate:.1f} it/s eta {eta / 60:.1f} min {extra}")
+    sys.stderr.flush()
+
+
+def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | None,
+          device: str = "cpu", resume: bool = True, log=print) -> dict:
+    """Train (or resume) and write checkpoints, the exported weights and a metrics log."""
+    distributed = dist.is_available() and "WORLD_SIZE" in os.environ and int(os.environ["WORLD_SIZE"]) > 1
+    rank = 0
+    if distributed:
+        dist.init_process_group("gloo" if device == "cpu" else "nccl")
+        rank = dist.get_rank()
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng([cfg.seed, rank])
+    shapes = ShapeLibrary.load(cache_dir) if cache_dir and cache_dir.exists() else ShapeLibrary.primitives()
+    train_rooms = load_rooms("train", cache_dir)
+    val_rooms = load_rooms("val", cache_dir)
+    model = TorchDescriptorField(net, dropout=cfg.dropout).to(device)
+    core_model: nn.Module = model
+    if distributed:
+        model = nn.parallel.DistributedDataParallel(model)
+    opt = torch.optim.Adam(core_model.parameters(), lr=cfg.lr)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ckpt = out_dir / "checkpoint.pt"
+    history: list[dict] = []
+    start_step = 0
+    if resume and ckpt.exists():
+        state = torch.load(ckpt, map_location=device, weights_only=True)
+        core_model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        start_step = int(state["step"])
+        history = json.loads((out_dir / "history.json").read_text()) if (out_dir / "history.json").exists() else []
+        rng = np.random.default_rng([cfg.seed, rank, start_step])
+        log(f"resumed from step {start_step}")
+    val_rng = np.random.default_rng(cfg.seed + 12345)
+    val_batches = [make_batch(_triplets(val_rooms, shapes, cfg.batch_triplets, val_rng), net,
+                              cfg.keypoints_per_object, cfg.queries_per_triplet, val_rng)
+                   for _ in range(max(1, cfg.val_triplets // cfg.batch_triplets))]
+    started = time.time()
+    elapsed_before = history[-1]["wall_s"] if history else 0.0
+    loss_ema, acc_ema = None, None
+    for step in range(start_step, cfg.iterations):
+        lr = cfg.lr * (0.2 if step >= cfg.lr_drop_at * cfg.iterations else 1.0)
+        for group in opt.param_groups:
+            group["lr"] = lr
+        batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng), net,
+                           cfg.keypoints_per_object, cfg.queries_per_triplet, rng)
+        loss, acc = info_nce(model, batch, cfg.tau)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        loss_ema = loss.item() if loss_ema is None else 0.98 * loss_ema + 0.02 * loss.item()
+        acc_ema = acc.item() if acc_ema is None else 0.98 * acc_ema + 0.02 * acc.item()
+        done = step + 1
+        if rank == 0:
+            _progress(done - start_step, cfg.iterations - start_step, loss_ema, acc_ema, started)
+        if rank == 0 and (done % cfg.checkpoint_every == 0 or done == cfg.iterations):
+            record = {"step": done, "loss": loss_ema, "accuracy": acc_ema, "lr": lr,
+                      "wall_s": elapsed_before + time.time() - started}
+            if done % cfg.validate_every == 0 or done == cfg.iterations:
+                record.update(validate(core_model, val_batches, cfg.tau))
+            history.append(record)
+            tmp = out_dir / "checkpoint.tmp.pt"
+            torch.save({"model": core_model.state_dict(), "optimizer": opt.state_dict(),
+                        "step": done, "net": dataclasses.asdict(net),
+                        "train": dataclasses.asdict(cfg)}, tmp)
+            os.replace(tmp, ckpt)
+            (out_dir / "history.json").write_text(json.dumps(history, indent=1))
+            export(core_model, out_dir / "field.npz", cfg, history)
+            sys.stderr.write("\n")
+            log(json.dumps(record))
+    if distributed:
+        dist.barrier()
+        dist.destroy_process_group()
+    return history[-1] if history else {}
+
+
+def export(model: TorchDescriptorField, path: Path, cfg: TrainConfig, history: list[dict]) -> None:
+    last = history[-1] if history else {}
+    meta = {"trained": True, "train_config": dataclasses.asdict(cfg), "step": last.get("step"),
+            "wall_s": last.get("wall_s"), "val_accuracy": last.get("val_accuracy"),
+            "val_loss": last.get("val_loss")}
+    save_field(export_weights(model, meta), path)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m core.train", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(ROOT / "cache" / "train"), help="checkpoint folder")
+    parser.add_argument("--cache", default=str(ROOT / "cache"), help="prepared data (python -m core.prepare_data)")
+    parser.add_argument("--iterations", type=int, default=TrainConfig.iterations)
+    parser.add_argument("--batch-triplets", type=int, default=TrainConfig.batch_triplets)
+    parser.add_argument("--queries", type=int, default=TrainConfig.queries_per_triplet)
+    parser.add_argument("--lr", type=float, default=TrainConfig.lr)
+    parser.add_argument("--seed", type=int, default=TrainConfig.seed)
+    parser.add_argument("--validate-every", type=int, default=TrainConfig.validate_every)
+    parser.add_argument("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
+    parser.add_argument("--val-triplets", type=int, default=TrainConfig.val_triplets)
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--no-resume", action="store_true")
+    parser.add_argument("--network", default=None,
+                        help="JSON of FieldConfig overrides (default: the untrained preset's size)")
+    parser.add_argument("--export", default=None, help="also copy the final weights to this .npz")
+    parser.add_argument("--threads", type=int, default=None)
+    args = parser.parse_args(argv)
+    if args.device == "cuda" and not torch.cuda.is_available():
+        parser.error("--device cuda: no CUDA device is available")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    base = load_field(load_preset("untrained").field_path).config
+    net = dataclasses.replace(base, num_classes=NUM_CLASSES, **json.loads(args.network or "{}"))
+    cfg = TrainConfig(iterations=args.iterations, batch_triplets=args.batch_triplets,
+                      queries_per_triplet=args.queries, lr=args.lr, seed=args.seed,
+                      validate_every=args.validate_every, checkpoint_every=args.checkpoint_every,
+                      val_triplets=args.val_triplets)
+    cache = Path(args.cache)
+    final = train(net, cfg, Path(args.out), cache if cache.exists() else None, args.device,
+                  resume=not args.no_resume)
+    if args.export and (not dist.is_initialized()) and os.environ.get("RANK", "0") == "0":
+        Path(args.export).write_bytes((Path(args.out) / "field.npz").read_bytes())
+    print(json.dumps(final))
+
+
+if __name__ == "__main__":
+    main()
