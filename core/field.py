@@ -139,11 +139,21 @@ def load_field(path: str | os.PathLike) -> FieldWeights:
 
 @dataclass(frozen=True)
 class Neighbourhoods:
-    """Per query: normalised distances |q - p| / r, classes and a validity mask, (Q, K)."""
+    """Per query: normalised distances |q - p| / r, classes and a validity mask, (Q, K).
+
+    Neighbours are sorted by distance, so padding always comes last in a row.
+    """
 
     distance: np.ndarray   # float32
     classes: np.ndarray    # int64
     mask: np.ndarray       # bool, True = real neighbour
+
+    def rows(self, index: np.ndarray) -> "Neighbourhoods":
+        """The given queries, without the columns that are padding for all of them."""
+        mask = self.mask[index]
+        used = int(mask.sum(axis=1).max()) if len(index) else 0
+        return Neighbourhoods(self.distance[index, :used], self.classes[index, :used],
+                              mask[:, :used])
 
 
 def gather_neighbourhoods(kp: "KeypointScene", queries: np.ndarray, radius: float,
@@ -192,7 +202,7 @@ def tokens(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray:
     q, k = nb.distance.shape
     d = nb.distance.reshape(-1, 1)
     h = np.maximum(d @ a["dist.w1"].T + a["dist.b1"], 0.0)
-    dist_emb = (h @ a["dist.w2"].T + a["dist.b2"]).reshape(q, k, -1)
+    dist_emb = (h @ a["dist.w2"].T + a["dist.b2"]).reshape(q, k, weights.config.dist_dim)
     sem_emb = a["sem.table"][nb.classes]
     cls = np.broadcast_to(a["cls"], (q, 1, weights.config.width))
     return np.concatenate([cls, np.concatenate([dist_emb, sem_emb], axis=-1)], axis=1)
@@ -261,7 +271,7 @@ class DescriptorField:
 
     weights: FieldWeights
     backend: str = "numpy"
-    chunk: int = 1024
+    chunk: int = 256
 
     def __post_init__(self) -> None:
         if self.backend not in ("numpy", "torch", "auto"):
@@ -284,9 +294,11 @@ class DescriptorField:
         """D(q; S, r) for (Q, 3) queries, evaluated in chunks to bound memory."""
         cfg = self.weights.config
         q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+        nb = gather_neighbourhoods(kp.context(cfg.context_points), q, cfg.radius, cfg.max_tokens)
+        # queries grouped by neighbour count, so that each chunk carries little padding
+        order = np.argsort(nb.mask.sum(axis=1), kind="stable")
         out = np.empty((len(q), cfg.out_dim), dtype=np.float32)
         for s in range(0, len(q), self.chunk):
-            nb = gather_neighbourhoods(kp.context(cfg.context_points), q[s:s + self.chunk],
-                                       cfg.radius, cfg.max_tokens)
-            out[s:s + self.chunk] = self._forward(nb)
+            index = order[s:s + self.chunk]
+            out[index] = self._forward(nb.rows(index))
         return out
