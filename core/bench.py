@@ -17,7 +17,9 @@ import time
 import numpy as np
 
 from .estimator import Estimator
-from .field import DescriptorField, FieldConfig, load_field, torch_available
+from .field import (DescriptorField, FieldConfig, gather_neighbourhoods, load_field,
+                    torch_available)
+from .keypoints import build_keypoint_scene
 from .preset import load_preset
 from .scene import Scene, SceneObject
 from .synthetic import RigidMotion, desk_group, moved_copy, random_room
@@ -42,9 +44,9 @@ def fixture(n_reference: int, seed: int = 0) -> tuple[Scene, Scene]:
     return target, Scene(tuple(ref_group) + tuple(others), None, "reference")
 
 
-def field_flops_per_query(cfg: FieldConfig) -> float:
-    """Multiply-add FLOPs of one forward pass (padded tokens included, as computed)."""
-    t, w, k = cfg.max_tokens + 1, cfg.width, cfg.max_tokens
+def field_flops_per_query(cfg: FieldConfig, neighbours: float) -> float:
+    """FLOPs (2 per multiply-add) of one forward pass with ``neighbours`` tokens + CLS."""
+    t, w, k = neighbours + 1, cfg.width, neighbours
     full = 2 * t * w * 3 * w + 4 * t * t * w + 2 * t * w * w + 4 * t * w * cfg.ff
     last = 2 * t * w * 2 * w + 2 * w * w + 4 * t * w + 2 * w * w + 4 * w * cfg.ff
     tokens = 2 * k * (cfg.dist_hidden + cfg.dist_hidden * cfg.dist_dim)
@@ -80,9 +82,11 @@ def run(backend: str, repeats: int, sizes: list[int]) -> dict:
         t0 = time.perf_counter()
         est.estimate(target, reference, ["Desk", "Chair"], top_k=5)
         second.append(time.perf_counter() - t0)
-    kp_queries = sum(min(len(o.points), preset.keypoints_per_object) for o in reference.objects)
-    n_queries = kp_queries + 3 * preset.keypoints_per_object
-    flops = field_flops_per_query(weights.config) * n_queries
+    kp, _ = build_keypoint_scene(reference, preset.keypoints_per_object)
+    cfg = weights.config
+    nb = gather_neighbourhoods(kp.context(cfg.context_points), kp.points, cfg.radius, cfg.max_tokens)
+    n_queries = len(kp.points) + 3 * preset.keypoints_per_object
+    flops = field_flops_per_query(cfg, float(nb.mask.sum(axis=1).mean())) * n_queries
     feature_time = statistics.median(phases["features"])
     scaling = {}
     for n in sizes:
@@ -98,7 +102,8 @@ def run(backend: str, repeats: int, sizes: list[int]) -> dict:
         "status": result.status, "maps": len(result.maps),
         "median_s": {k: round(statistics.median(v), 4) for k, v in phases.items()},
         "second_estimate_same_reference_s": round(statistics.median(second), 4),
-        "field": {"config": weights.config.__dict__, "gflop": round(flops / 1e9, 3),
+        "field": {"config": weights.config.__dict__, "mean_tokens": round(float(nb.mask.sum(axis=1).mean()), 1),
+                  "gflop": round(flops / 1e9, 3),
                   "achieved_gflops": round(flops / feature_time / 1e9, 2),
                   "matmul_gflops": round(matmul / 1e9, 2),
                   "fraction_of_matmul": round(flops / feature_time / matmul, 3)},

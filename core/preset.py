@@ -35,13 +35,13 @@ class Preset:
     coarse_max_cost: float = 1.5        # candidates above this coarse cost are dropped
     duplicate_distance: float = 0.1     # candidates whose warped RoI differ less are one
     outlier_distance: float = 2.0       # Hungarian outlier threshold (supplement A.2)
-    max_refined: int = 8                # candidates refined after outlier rejection
-    refine_steps: int = 50              # Adam steps on yaw, translation, per-axis scale
+    max_refined: int = 6                # candidates refined after outlier rejection
+    refine_steps: int = 40              # Adam steps on yaw, translation, per-axis scale
     refine_lr_translation: float = 0.03
     refine_lr_yaw: float = 0.02
     refine_lr_scale: float = 0.01
     scale_bounds: tuple[float, float] = (0.5, 2.0)
-    local_steps: int = 50               # Adam steps on free per-point displacements
+    local_steps: int = 40               # Adam steps on free per-point displacements
     local_lr: float = 0.01
     local_max_displacement: float = 0.5
     tps_smoothing: float = 0.5          # lambda of Eq. A.2
