@@ -13,6 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .cli_transfer import add_transfer_parsers
 from .errors import BadInput
 from .estimator import Estimator, estimate_to_json, select_map
 from .jsonio import read_json, write_json_atomic
@@ -78,12 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_apply)
     p = sub.add_parser("labels", help="print the label vocabulary (CONTRACT §4)")
     p.set_defaults(func=cmd_labels)
-    try:
-        from .cli_transfer import add_transfer_parsers
-    except ImportError:
-        pass
-    else:
-        add_transfer_parsers(sub)
+    add_transfer_parsers(sub)
     return parser
 
 

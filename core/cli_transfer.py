@@ -16,7 +16,7 @@ import numpy as np
 from .errors import BadInput
 from .estimator import Estimator, select_map
 from .jsonio import read_json, write_json_atomic
-from .paths import MODES, Agent, Region, agent_path_from_json, path_to_json, transfer_path
+from .paths import MODES, Agent, Region, agent_path_from_json, path_to_json, require_near_region, transfer_path
 from .preset import load_preset
 from .scene import Scene, parse_id_list, read_scene, resolve_ids
 from .transfer import place_objects, placements_to_json, props_from_json
@@ -33,17 +33,17 @@ def cmd_transfer_objects(args: argparse.Namespace) -> int:
     return 0
 
 
-def estimated_regions(target: Scene, reference: Scene, groups: list[str], source: str,
-                      preset: str | None, seed: int) -> list[Region]:
-    """One region per ``--roi`` group, with its top maps estimated into the reference."""
+def target_region(target: Scene, ids: list[str], maps: tuple = ()) -> Region:
+    """The region of interest made of the target objects ``ids``, with its maps."""
+    return Region(",".join(ids), np.concatenate([target.get(i).points for i in ids]), maps)
+
+
+def estimated_regions(target: Scene, reference: Scene, groups: list[list[str]], preset: str | None,
+                      seed: int) -> list[Region]:
+    """One region per group of target ids, with its top maps in the reference (none: unmappable)."""
     estimator = Estimator(load_preset(preset))
-    regions = []
-    for text in groups:
-        ids = resolve_ids(target, parse_id_list(text), source)
-        est = estimator.estimate(target, reference, ids, top_k=TOP_K_PER_REGION, seed=seed)
-        points = np.concatenate([target.get(i).points for i in ids])
-        regions.append(Region(",".join(ids), points, tuple(est.maps)))
-    return regions
+    return [target_region(target, ids, tuple(estimator.estimate(target, reference, ids, top_k=TOP_K_PER_REGION,
+                                                                seed=seed).maps)) for ids in groups]
 
 
 def cmd_transfer_path(args: argparse.Namespace) -> int:
@@ -56,7 +56,9 @@ def cmd_transfer_path(args: argparse.Namespace) -> int:
         scene_map = select_map(args.result, args.map_index)
         regions = [Region(args.result, scene_map.roi_points, (scene_map,))]
     else:
-        regions = estimated_regions(target, reference, args.roi, args.target, args.preset, args.seed)
+        groups = [resolve_ids(target, parse_id_list(text), args.target) for text in args.roi]
+        require_near_region(path, [target_region(target, ids) for ids in groups])  # before estimating
+        regions = estimated_regions(target, reference, groups, args.preset, args.seed)
     result = transfer_path(path, reference, regions, mode=args.mode, agent=Agent(radius=args.agent_radius),
                            require_near=not args.result, seed=args.seed)
     write_json_atomic(args.out, path_to_json(result))

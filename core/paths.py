@@ -89,6 +89,7 @@ class PathSettings:
     snap_distance: float = 0.5      # a waypoint mapped into an obstacle moves at most this far
     isometry_samples: int = 64      # points of P_rand per region (supp. B.1)
     isometry_iterations: int = 3
+    isometry_restarts: int = 8      # seeded random starts besides the best-ranked maps
 
 
 # ----------------------------------------------------------------------------------------
@@ -102,23 +103,36 @@ def isometry_cost(d_rand: np.ndarray, mapped: np.ndarray) -> float:
 
 def choose_combination(regions: Sequence[Region], settings: PathSettings = PathSettings(),
                        seed: int = 0) -> list[int]:
-    """One map index per region, by greedy sequential updates of a random start (supp. B.1)."""
+    """One map index per region with a small isometry cost (supp. B.1).
+
+    Greedy sequential updates: each region in turn takes the candidate map that
+    gives the smallest cost with the others fixed, for a fixed number of sweeps.
+    The paper starts from one random combination; a single start gets stuck
+    when regions look alike (three identical desk groups: a cyclic swap is a
+    local minimum), so the search also starts from every region's best-ranked
+    map and from ``isometry_restarts`` seeded random combinations, and keeps the
+    cheapest result.
+    """
     rng = np.random.default_rng(seed)
     samples = [r.points[np.sort(rng.choice(len(r.points), min(settings.isometry_samples, len(r.points)),
                                            replace=False))] for r in regions]
     everything = np.concatenate(samples)
     d_rand = cdist(everything, everything)
     images = [[m.apply(s) for m in r.maps] for r, s in zip(regions, samples)]
-    choice = [int(rng.integers(len(r.maps))) for r in regions]
 
-    def cost_with(i: int, candidate: int) -> float:
-        parts = [images[k][candidate if k == i else c] for k, c in enumerate(choice)]
-        return isometry_cost(d_rand, np.concatenate(parts))
+    def cost(choice: list[int]) -> float:
+        return isometry_cost(d_rand, np.concatenate([images[k][c] for k, c in enumerate(choice)]))
 
-    for _ in range(settings.isometry_iterations):
-        for i, region in enumerate(regions):
-            choice[i] = int(np.argmin([cost_with(i, c) for c in range(len(region.maps))]))
-    return choice
+    def descend(choice: list[int]) -> tuple[float, list[int]]:
+        for _ in range(settings.isometry_iterations):
+            for i, region in enumerate(regions):
+                choice[i] = int(np.argmin([cost(choice[:i] + [c] + choice[i + 1:])
+                                           for c in range(len(region.maps))]))
+        return cost(choice), choice
+
+    starts = [[0] * len(regions)] + [[int(rng.integers(len(r.maps))) for r in regions]
+                                     for _ in range(settings.isometry_restarts)]
+    return min((descend(s) for s in starts), key=lambda result: result[0])[1]
 
 
 def region_distances(points: np.ndarray, regions: Sequence[Region]) -> np.ndarray:
@@ -128,6 +142,13 @@ def region_distances(points: np.ndarray, regions: Sequence[Region]) -> np.ndarra
         if len(r.points):
             out[:, j], _ = cKDTree(r.points[:, :2]).query(points[:, :2])
     return out
+
+
+def require_near_region(path: AgentPath, regions: Sequence[Region],
+                        settings: PathSettings = PathSettings()) -> None:
+    """A path that comes nowhere near any region of interest cannot be transferred by region maps."""
+    if not (region_distances(path.points, regions) <= settings.near_region).any():
+        raise BadInput(f"path: no sample lies within {settings.near_region} m of any region of interest")
 
 
 @dataclass(frozen=True)
@@ -153,10 +174,10 @@ def assign_maps(path: AgentPath, regions: Sequence[Region], settings: PathSettin
     if not mappable:
         names = ", ".join(f"'{r.name}'" for r in regions)
         raise BadInput(f"no region of interest could be mapped into the reference ({names} unmappable)")
+    if require_near:
+        require_near_region(path, regions, settings)
     dist = region_distances(path.points, regions)
     near = dist.min(axis=1) <= settings.near_region
-    if require_near and not near.any():
-        raise BadInput(f"path: no sample lies within {settings.near_region} m of any region of interest")
     good = [regions[j] for j in mappable]
     choice = [0] if len(good) == 1 else choose_combination(good, settings, seed)
     maps = tuple(r.maps[c] for r, c in zip(good, choice))
@@ -350,8 +371,8 @@ def occupancy_grid(reference: Scene, agent: Agent, settings: PathSettings = Path
         if len(low) == 0:
             continue
         open_cells &= ~_footprint_cells(low[:, :2], centres, res / 2)
-        cells = np.floor((low[:, :2] - origin) / res).astype(int)
-        open_cells[np.clip(cells[:, 1], 0, shape[0] - 1) * shape[1] + np.clip(cells[:, 0], 0, shape[1] - 1)] = False
+        col, row = np.floor((low[:, :2] - origin) / res).astype(int).T   # the points' own cells too
+        open_cells[np.clip(row, 0, shape[0] - 1) * shape[1] + np.clip(col, 0, shape[1] - 1)] = False
     open_cells = open_cells.reshape(shape)
     free = distance_transform_edt(open_cells) * res >= agent.radius + res / 2
     component, _ = label(free)
@@ -432,7 +453,8 @@ def along(polyline: np.ndarray, fractions: np.ndarray) -> np.ndarray:
     arc = np.concatenate([[0.0], np.cumsum(seg)])
     if arc[-1] <= 0:
         return np.repeat(polyline[:1], len(fractions), axis=0)
-    return np.stack([np.interp(fractions * arc[-1], arc, polyline[:, k]) for k in range(polyline.shape[1])], axis=1)
+    at = fractions * arc[-1]
+    return np.stack([np.interp(at, arc, polyline[:, k]) for k in range(polyline.shape[1])], axis=1)
 
 
 def stretch_fractions(path: AgentPath, arc: np.ndarray, a: int, b: int) -> np.ndarray:

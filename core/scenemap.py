@@ -62,7 +62,7 @@ class SceneMap:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         return pts @ self.A.T + self.b + self.local_displacement(pts)
 
-    def jacobian(self, points: np.ndarray, step: float = 1e-4) -> np.ndarray:
+    def jacobian(self, points: np.ndarray, step: float = 1e-3) -> np.ndarray:
         """dF/dx at each point, (M, 3, 3), by central differences of the spline."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         jac = np.repeat(self.A[None], len(pts), axis=0).astype(np.float64)

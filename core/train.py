@@ -54,7 +54,6 @@ class TrainConfig:
     validate_every: int = 500
     checkpoint_every: int = 500
     val_triplets: int = 64
-    keypoints_per_object: int = 50
 
 
 @dataclass(frozen=True)
@@ -66,9 +65,11 @@ class Batch:
     negative: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 
 
-def _gather(scene: Scene, queries: np.ndarray, cfg: FieldConfig, budget: int):
-    kp, _ = build_keypoint_scene(scene, budget)
-    return gather_neighbourhoods(kp.context(cfg.context_points), queries, cfg.radius, cfg.max_tokens)
+def _gather(scene: Scene, queries: np.ndarray, cfg: FieldConfig) -> Neighbourhoods:
+    """The field's input at the queries. Only the context keypoints matter, and an FPS
+    prefix is itself an FPS, so sampling straight to the context budget is exact."""
+    kp, _ = build_keypoint_scene(scene, cfg.context_points)
+    return gather_neighbourhoods(kp, queries, cfg.radius, cfg.max_tokens)
 
 
 def _stack(nbs: list) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -80,18 +81,18 @@ def _stack(nbs: list) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     merged = Neighbourhoods(np.concatenate([pad(nb.distance, 0.0) for nb in nbs]),
                             np.concatenate([pad(nb.classes, 0) for nb in nbs]),
                             np.concatenate([pad(nb.mask, False) for nb in nbs]))
-    return neighbourhood_tensors(merged)
+    return neighbourhood_tensors(merged.rows(np.arange(len(merged.mask))))
 
 
-def make_batch(triplets: list[Triplet], cfg: FieldConfig, budget: int, queries: int,
+def make_batch(triplets: list[Triplet], cfg: FieldConfig, queries: int,
                rng: np.random.Generator) -> Batch:
     """Neighbourhoods of ``queries`` sampled query pairs per triplet."""
     a, p, n = [], [], []
     for t in triplets:
         pick = rng.choice(len(t.queries), size=min(queries, len(t.queries)), replace=False)
-        a.append(_gather(t.anchor, t.queries[pick], cfg, budget))
-        p.append(_gather(t.positive, t.queries_pos[pick], cfg, budget))
-        n.append(_gather(t.negative, t.queries_pos[pick], cfg, budget))
+        a.append(_gather(t.anchor, t.queries[pick], cfg))
+        p.append(_gather(t.positive, t.queries_pos[pick], cfg))
+        n.append(_gather(t.negative, t.queries_pos[pick], cfg))
     return Batch(_stack(a), _stack(p), _stack(n))
 
 
@@ -162,7 +163,7 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         log(f"resumed from step {start_step}")
     val_rng = np.random.default_rng(cfg.seed + 12345)
     val_batches = [make_batch(_triplets(val_rooms, shapes, cfg.batch_triplets, val_rng), net,
-                              cfg.keypoints_per_object, cfg.queries_per_triplet, val_rng)
+                              cfg.queries_per_triplet, val_rng)
                    for _ in range(max(1, cfg.val_triplets // cfg.batch_triplets))]
     started = time.time()
     elapsed_before = history[-1]["wall_s"] if history else 0.0
@@ -172,7 +173,7 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         for group in opt.param_groups:
             group["lr"] = lr
         batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng), net,
-                           cfg.keypoints_per_object, cfg.queries_per_triplet, rng)
+                           cfg.queries_per_triplet, rng)
         loss, acc = info_nce(model, batch, cfg.tau)
         opt.zero_grad()
         loss.backward()

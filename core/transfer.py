@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, cKDTree
 
 from .errors import BadInput
-from .scene import Scene, matrix_array, point_array
+from .scene import Scene, SceneObject, matrix_array, point_array
 from .scenemap import SceneMap
 
 PLACEMENT_FORMAT = "scene-analogy.placement/1"
@@ -60,7 +60,7 @@ class PlacementSettings:
 
     rest_gap: float = 0.05        # a target prop this close above a surface rests on it
     reach_up: float = 0.2         # a reference surface this far above the mapped bottom still supports
-    footprint_margin: float = 0.03  # xy radius around footprint points; raised to the point spacing
+    footprint_margin: float = 0.03  # xy radius around footprint points; at least twice the point spacing
     contact: float = 0.01         # penetration depth tolerated (contact with the support)
     nudge_step: float = 0.02
     nudge_rings: int = 10
@@ -140,35 +140,42 @@ def floor_height(scene: Scene) -> float:
     return float(pts[:, 2].min()) if len(pts) else 0.0
 
 
-def surface_index(scene: Scene, exclude: Sequence[str] = ()) -> SurfaceIndex:
-    objects = [o for o in scene.objects if o.id not in set(exclude)]
+def point_spacing(points: np.ndarray) -> float:
+    """Median distance from a point to its nearest neighbour (0 for fewer than two points)."""
+    if len(points) < 2:
+        return 0.0
+    dist, _ = cKDTree(points).query(points, k=2)
+    return float(np.median(dist[:, 1]))
+
+
+def surface_index(scene: Scene, spacing: float | None = None) -> SurfaceIndex:
+    """The scene's surface points for support queries; ``spacing`` defaults to their own."""
     floor_z = floor_height(scene)
-    if not objects:
+    if not scene.objects:
         return SurfaceIndex(cKDTree(np.zeros((0, 2))), np.zeros(0), np.zeros(0, int), (), floor_z, 0.0)
-    pts = np.concatenate([o.points for o in objects])
-    owner = np.concatenate([np.full(len(o.points), i) for i, o in enumerate(objects)])
-    spacing = 0.0
-    if len(pts) > 1:
-        dist, _ = cKDTree(pts).query(pts, k=2)
-        spacing = float(np.median(dist[:, 1]))
-    return SurfaceIndex(cKDTree(pts[:, :2]), pts[:, 2], owner, tuple(o.id for o in objects),
-                        floor_z, spacing)
+    pts = scene.all_points()
+    owner = np.concatenate([np.full(len(o.points), i) for i, o in enumerate(scene.objects)])
+    return SurfaceIndex(cKDTree(pts[:, :2]), pts[:, 2], owner, tuple(scene.ids), floor_z,
+                        point_spacing(pts) if spacing is None else spacing)
 
 
 def surface_below(index: SurfaceIndex, footprint: np.ndarray, bottom_z: float, reach_up: float,
-                  margin: float) -> tuple[str | None, float]:
+                  margin: float, ignore: str | None = None) -> tuple[str | None, float]:
     """The highest object top under an xy footprint, at most ``reach_up`` above ``bottom_z``.
 
     An object whose points under the footprint rise higher than that is in the
     way rather than below (the penetration check deals with it). Returns
     (object id, surface height), or (None, floor height) when only the floor is below.
+    The object ``ignore`` (the prop itself) is never its own support.
     """
-    hits = index.tree.query_ball_point(footprint[:, :2], r=max(margin, index.spacing))
+    hits = index.tree.query_ball_point(footprint[:, :2], r=max(margin, 2.0 * index.spacing))
     near = np.unique(np.concatenate([np.asarray(h, dtype=int) for h in hits]))
     if len(near):
         tops = np.full(len(index.ids), -np.inf)
         np.maximum.at(tops, index.owner[near], index.z[near])
         tops[(tops > bottom_z + reach_up) | (tops <= index.floor_z + margin)] = -np.inf
+        if ignore in index.ids:
+            tops[index.ids.index(ignore)] = -np.inf
         best = int(np.argmax(tops))
         if np.isfinite(tops[best]):
             return index.ids[best], float(tops[best])
@@ -180,6 +187,7 @@ class Volume:
     """An object's solid approximated by the convex hull of its surface points."""
 
     id: str
+    points: np.ndarray
     equations: np.ndarray  # (F, 4): n.x + c <= 0 inside
     lo: np.ndarray
     hi: np.ndarray
@@ -193,7 +201,7 @@ def convex_volume(object_id: str, points: np.ndarray) -> Volume | None:
     if np.linalg.svd(centred, compute_uv=False)[-1] < 1e-6 * max(1.0, np.abs(centred).max()):
         return None
     hull = ConvexHull(points)
-    return Volume(object_id, hull.equations, points.min(axis=0), points.max(axis=0))
+    return Volume(object_id, points, hull.equations, points.min(axis=0), points.max(axis=0))
 
 
 def penetration_depth(volume: Volume, points: np.ndarray) -> float:
@@ -202,8 +210,7 @@ def penetration_depth(volume: Volume, points: np.ndarray) -> float:
     return float(np.max(-signed.max(axis=1))) if len(points) else 0.0
 
 
-def deepest_penetration(points: np.ndarray, volumes: Sequence[Volume],
-                        scene_points: dict[str, np.ndarray]) -> tuple[str | None, float]:
+def deepest_penetration(points: np.ndarray, volumes: Sequence[Volume]) -> tuple[str | None, float]:
     """The reference object the placed points penetrate most, both ways (prop in object, object in prop)."""
     own = convex_volume("", points)
     lo, hi = points.min(axis=0), points.max(axis=0)
@@ -213,7 +220,7 @@ def deepest_penetration(points: np.ndarray, volumes: Sequence[Volume],
             continue
         depth = penetration_depth(vol, points)
         if own is not None:
-            depth = max(depth, penetration_depth(own, scene_points[vol.id]))
+            depth = max(depth, penetration_depth(own, vol.points))
         if depth > worst[1]:
             worst = (vol.id, depth)
     return worst
@@ -233,7 +240,8 @@ def _rests(prop: Prop, target: SurfaceIndex | None, settings: PlacementSettings)
     if target is None:
         return True
     bottom = float(prop.points[:, 2].min())
-    _, surface_z = surface_below(target, prop.points, bottom, settings.rest_gap, settings.footprint_margin)
+    _, surface_z = surface_below(target, prop.points, bottom, settings.rest_gap, settings.footprint_margin,
+                                 ignore=prop.id)
     return bottom - surface_z <= settings.rest_gap
 
 
@@ -255,8 +263,7 @@ def _nudges(settings: PlacementSettings) -> np.ndarray:
 
 
 def _settle(placed: np.ndarray, index: SurfaceIndex, volumes: Sequence[Volume],
-            scene_points: dict[str, np.ndarray], settings: PlacementSettings
-            ) -> tuple[np.ndarray, str | None, str | None, float]:
+            settings: PlacementSettings) -> tuple[np.ndarray, str | None, str | None, float]:
     """Snap onto the surface below, nudging until nothing is penetrated.
 
     Returns (move, support, most penetrated id, depth) of the smallest free nudge,
@@ -266,7 +273,7 @@ def _settle(placed: np.ndarray, index: SurfaceIndex, volumes: Sequence[Volume],
     for offset in _nudges(settings):
         support, shift = _snap(placed + offset, index, settings)
         move = offset + np.array([0.0, 0.0, shift])
-        hit, depth = deepest_penetration(placed + move, volumes, scene_points)
+        hit, depth = deepest_penetration(placed + move, volumes)
         if depth <= settings.contact:
             return move, support, hit, depth
         unnudged = unnudged or (move, support, hit, depth)
@@ -274,8 +281,7 @@ def _settle(placed: np.ndarray, index: SurfaceIndex, volumes: Sequence[Volume],
 
 
 def place_object(scene_map: SceneMap, prop: Prop, rests: bool, index: SurfaceIndex,
-                 volumes: Sequence[Volume], scene_points: dict[str, np.ndarray],
-                 settings: PlacementSettings) -> Placement:
+                 volumes: Sequence[Volume], settings: PlacementSettings) -> Placement:
     """Map one prop: position by F, orientation by the Jacobian, then support and penetration."""
     origin = prop.matrix_world[:3, 3]
     rot = _rotation_part(prop.matrix_world)
@@ -287,10 +293,10 @@ def place_object(scene_map: SceneMap, prop: Prop, rests: bool, index: SurfaceInd
     placed = (prop.points - origin) @ delta.T + new_origin
     warnings: list[str] = []
     if rests:
-        move, support, hit, depth = _settle(placed, index, volumes, scene_points, settings)
+        move, support, hit, depth = _settle(placed, index, volumes, settings)
     else:
         move, support = np.zeros(3), None
-        hit, depth = deepest_penetration(placed, volumes, scene_points)
+        hit, depth = deepest_penetration(placed, volumes)
         warnings.append(f"object '{prop.id}' does not rest on a surface in the target; placed by the map only")
     if depth > settings.contact:
         warnings.append(f"object '{prop.id}' penetrates '{hit}' by {depth:.3f} m")
@@ -302,20 +308,45 @@ def place_object(scene_map: SceneMap, prop: Prop, rests: bool, index: SurfaceInd
     return Placement(prop.id, matrix, support, warnings)
 
 
+def moved_points(prop: Prop, matrix: np.ndarray) -> np.ndarray:
+    """The prop's points carried along from its old pose to ``matrix``."""
+    change = matrix @ np.linalg.inv(prop.matrix_world)
+    return prop.points @ change[:3, :3].T + change[:3, 3]
+
+
+def _with_props(scene: Scene, props: Sequence[tuple[str, np.ndarray]], replace: bool) -> Scene:
+    """The scene plus (id, points) props as objects; ``replace`` drops objects of the same ids first."""
+    ids = {pid for pid, _ in props} if replace else set()
+    extra = tuple(SceneObject(pid, "prop", pts) for pid, pts in props)
+    return Scene(tuple(o for o in scene.objects if o.id not in ids) + extra, scene.corners, scene.name)
+
+
 def place_objects(scene_map: SceneMap, reference: Scene, props: Sequence[Prop],
                   target: Scene | None = None,
                   settings: PlacementSettings = PlacementSettings()) -> list[Placement]:
     """Transfer props from the target into the reference scene with the map F (paper §4.2).
 
     ``target`` tells which props rest on something (only those are snapped onto a
-    reference surface); without it every prop is treated as resting.
+    reference surface); without it every prop is treated as resting. Props are
+    placed from the lowest up, each one then a surface and an obstacle for the
+    next, so stacked props (a book on a book) stay stacked. Returns the
+    placements in the order of ``props``.
     """
-    index = surface_index(reference)
-    scene_points = {o.id: o.points for o in reference.objects}
+    target_index = None if target is None else surface_index(
+        _with_props(target, [(p.id, p.points) for p in props], replace=True),
+        point_spacing(target.without(p.id for p in props).all_points()))
+    spacing = point_spacing(reference.all_points())
     volumes = [v for v in (convex_volume(o.id, o.points) for o in reference.objects) if v is not None]
-    target_index = None if target is None else surface_index(target, exclude=[p.id for p in props])
-    return [place_object(scene_map, p, _rests(p, target_index, settings), index, volumes,
-                         scene_points, settings) for p in props]
+    placed: list[tuple[str, np.ndarray]] = []
+    placements: dict[str, Placement] = {}
+    for p in sorted(props, key=lambda q: float(q.points[:, 2].min())):
+        index = surface_index(_with_props(reference, placed, replace=False), spacing)
+        placement = place_object(scene_map, p, _rests(p, target_index, settings), index, volumes, settings)
+        placements[p.id] = placement
+        points = moved_points(p, placement.matrix_world)
+        placed.append((p.id, points))
+        volumes = volumes + [v for v in [convex_volume(p.id, points)] if v is not None]
+    return [placements[p.id] for p in props]
 
 
 # ----------------------------------------------------------------------------------------
