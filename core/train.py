@@ -49,6 +49,7 @@ class TrainConfig:
     lr: float = 1e-4
     lr_drop_at: float = 0.4           # lr x 0.2 at 40 % (reference code)
     tau: float = 0.2
+    scene_negatives: float = 0.3      # metres; 0 = the paper's single S- negative only
     dropout: float = 0.1
     seed: int = 0
     validate_every: int = 500
@@ -58,11 +59,17 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class Batch:
-    """Gathered neighbourhoods of a batch: anchor, positive and negative queries."""
+    """Gathered neighbourhoods of a batch: anchor, positive and negative queries.
+
+    ``group`` (triplet of each query) and ``where`` (the query's place in S+) say
+    which other positives may serve as in-scene negatives.
+    """
 
     anchor: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
     positive: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
     negative: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    group: torch.Tensor
+    where: torch.Tensor
 
 
 def _gather(scene: Scene, queries: np.ndarray, cfg: FieldConfig) -> Neighbourhoods:
@@ -87,23 +94,41 @@ def _stack(nbs: list) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
 def make_batch(triplets: list[Triplet], cfg: FieldConfig, queries: int,
                rng: np.random.Generator) -> Batch:
     """Neighbourhoods of ``queries`` sampled query pairs per triplet."""
-    a, p, n = [], [], []
-    for t in triplets:
+    a, p, n, group, where = [], [], [], [], []
+    for k, t in enumerate(triplets):
         pick = rng.choice(len(t.queries), size=min(queries, len(t.queries)), replace=False)
         a.append(_gather(t.anchor, t.queries[pick], cfg))
         p.append(_gather(t.positive, t.queries_pos[pick], cfg))
         n.append(_gather(t.negative, t.queries_pos[pick], cfg))
-    return Batch(_stack(a), _stack(p), _stack(n))
+        group.append(np.full(len(pick), k))
+        where.append(t.queries_pos[pick])
+    return Batch(_stack(a), _stack(p), _stack(n), torch.from_numpy(np.concatenate(group)),
+                 torch.from_numpy(np.concatenate(where)).float())
 
 
-def info_nce(model: nn.Module, batch: Batch, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Eq. 2 with S~ in {S+, S-}; returns the loss and the contrastive accuracy."""
+def info_nce(model: nn.Module, batch: Batch, tau: float, scene_negatives: float = 0.0
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eq. 2 with S~ in {S+, S-}; returns the loss and the contrastive accuracy (pos vs S-).
+
+    With ``scene_negatives`` > 0 the other positives of the same triplet lying
+    farther than that many metres from the query's place also enter the
+    denominator: they teach the field *where* in a matching scene a point is,
+    not only whether the scene matches.
+    """
     fa = model(*batch.anchor)
     fp = model(*batch.positive)
     fn = model(*batch.negative)
-    logits = torch.stack([(fa * fp).sum(-1), (fa * fn).sum(-1)], dim=1) / tau
+    pos = (fa * fp).sum(-1, keepdim=True)
+    neg = (fa * fn).sum(-1, keepdim=True)
+    columns = [pos, neg]
+    if scene_negatives > 0:
+        sims = fa @ fp.T
+        far = torch.cdist(batch.where, batch.where) > scene_negatives
+        allowed = (batch.group[:, None] == batch.group[None, :]) & far
+        columns.append(sims.masked_fill(~allowed, float("-inf")))
+    logits = torch.cat(columns, dim=1) / tau
     loss = nn.functional.cross_entropy(logits, torch.zeros(len(logits), dtype=torch.long))
-    accuracy = (logits[:, 0] > logits[:, 1]).float().mean()
+    accuracy = (pos[:, 0] > neg[:, 0]).float().mean()
     return loss, accuracy
 
 
@@ -115,7 +140,7 @@ def _triplets(rooms: list[Scene], shapes: ShapeLibrary, count: int,
 def validate(model: nn.Module, val: list[Batch], tau: float) -> dict[str, float]:
     model.eval()
     with torch.no_grad():
-        stats = [info_nce(model, b, tau) for b in val]
+        stats = [info_nce(model, b, tau) for b in val]  # the paper's loss: comparable across runs
     model.train()
     return {"val_loss": float(np.mean([s[0].item() for s in stats])),
             "val_accuracy": float(np.mean([s[1].item() for s in stats]))}
@@ -174,7 +199,7 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
             group["lr"] = lr
         batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng), net,
                            cfg.queries_per_triplet, rng)
-        loss, acc = info_nce(model, batch, cfg.tau)
+        loss, acc = info_nce(model, batch, cfg.tau, cfg.scene_negatives)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -220,6 +245,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--batch-triplets", type=int, default=TrainConfig.batch_triplets)
     parser.add_argument("--queries", type=int, default=TrainConfig.queries_per_triplet)
     parser.add_argument("--lr", type=float, default=TrainConfig.lr)
+    parser.add_argument("--scene-negatives", type=float, default=TrainConfig.scene_negatives,
+                        help="metres; other queries of the triplet farther than this are negatives too (0: off)")
     parser.add_argument("--seed", type=int, default=TrainConfig.seed)
     parser.add_argument("--validate-every", type=int, default=TrainConfig.validate_every)
     parser.add_argument("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
@@ -239,6 +266,7 @@ def main(argv: list[str] | None = None) -> None:
     net = dataclasses.replace(base, num_classes=NUM_CLASSES, **json.loads(args.network or "{}"))
     cfg = TrainConfig(iterations=args.iterations, batch_triplets=args.batch_triplets,
                       queries_per_triplet=args.queries, lr=args.lr, seed=args.seed,
+                      scene_negatives=args.scene_negatives,
                       validate_every=args.validate_every, checkpoint_every=args.checkpoint_every,
                       val_triplets=args.val_triplets)
     cache = Path(args.cache)
