@@ -57,6 +57,7 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(payload)
+        os.chmod(tmp, 0o644)      # mkstemp makes it private; results are ordinary files
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):

@@ -50,7 +50,7 @@ class TrainConfig:
     lr_drop_at: float = 0.4           # lr x 0.2 at 40 % (reference code)
     tau: float = 0.2
     scene_negatives: float = 0.3      # metres; 0 = the paper's single S- negative only
-    dropout: float = 0.1
+    dropout: float = 0.0             # reference code 0.1; off: abundant synthetic data, and 30 % faster on CPU
     seed: int = 0
     validate_every: int = 500
     checkpoint_every: int = 500
@@ -256,7 +256,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--network", default=None,
                         help="JSON of FieldConfig overrides (default: the untrained preset's size)")
     parser.add_argument("--export", default=None, help="also copy the final weights to this .npz")
-    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads (1 is fastest when other jobs share the cores)")
     args = parser.parse_args(argv)
     if args.device == "cuda" and not torch.cuda.is_available():
         parser.error("--device cuda: no CUDA device is available")

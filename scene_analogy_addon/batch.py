@@ -1,0 +1,240 @@
+"""Headless batch: find an analogy in a .blend, transfer props and an agent path, save, report.
+
+    blender -b rooms.blend --python batch.py -- --target-collection A --roi Desk,Chair \\
+        --reference-collection B --transfer-objects Book,Laptop --transfer-path Agent \\
+        --out result.blend --report report.json
+    python batch.py -- --input rooms.blend ...          # the same with the bpy module
+
+``--input`` opens a file first (optional under ``blender -b rooms.blend``).
+Exit status: 0 done; 2 bad input (one line on stderr naming the problem);
+3 no analogy found while transfers were asked for; 1 internal error. On any
+non-zero exit no output file is written.
+
+Run as a script, this file finds its package in one of two ways, and never
+changes ``sys.path``: an enabled Scene Analogy extension (its installed copy is
+used), else the folder above this file, the extension's source tree, loaded as
+a package by path (``importlib``), which needs scipy importable (the venv's
+Python, or a Blender with the extension installed, whose wheel brings it).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+PACKAGE_ID = "scene_analogy"
+REPORT_FORMAT = "scene-analogy.batch-report/1"
+EXIT_BAD_INPUT, EXIT_UNMAPPABLE, EXIT_INTERNAL = 2, 3, 1
+
+
+def script_arguments(argv: Sequence[str]) -> list[str]:
+    """The arguments after ``--`` (Blender's own come before it); all of them when there is none."""
+    argv = list(argv)
+    return argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
+
+
+def _installed_package() -> str | None:
+    """The module name of an enabled Scene Analogy extension (``bl_ext.<repo>.scene_analogy``)."""
+    import bpy  # noqa: PLC0415
+
+    return next((name for name in bpy.context.preferences.addons.keys()
+                 if name.startswith("bl_ext.") and name.rpartition(".")[2] == PACKAGE_ID), None)
+
+
+def _load_source_tree() -> str:
+    """Import the extension's source tree (the folder above this file) as a package, by path."""
+    import importlib.util  # noqa: PLC0415
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location(PACKAGE_ID, root / "__init__.py",
+                                                  submodule_search_locations=[str(root)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[PACKAGE_ID] = module
+    try:
+        spec.loader.exec_module(module)
+    except ModuleNotFoundError as exc:
+        del sys.modules[PACKAGE_ID]
+        raise SystemExit(f"error: cannot load Scene Analogy from {root}: {exc}; run with the project's "
+                         "Python environment, or install the extension in Blender first") from None
+    module.register()
+    return PACKAGE_ID
+
+
+def _script_main() -> int:
+    import importlib  # noqa: PLC0415
+
+    package = _installed_package() or _load_source_tree()
+    batch = importlib.import_module(f"{package}.scene_analogy_addon.batch")
+    return batch.main(script_arguments(sys.argv))
+
+
+if __name__ == "__main__":  # run as a script: hand over to the package's copy of this module
+    sys.exit(_script_main())
+
+import bpy  # noqa: E402 - below the script hand-over, which must not need the package
+
+from ..core.errors import BadInput
+from ..core.jsonio import write_json_atomic
+from ..core.scene import parse_id_list
+from . import analogy, job
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one ``BadInput`` line instead of a usage dump."""
+
+    def error(self, message: str):
+        raise BadInput(f"arguments: {message}")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="batch.py", description="Scene Analogy headless batch")
+    p.add_argument("--input", help="the .blend to open first")
+    p.add_argument("--scene", help="the scene holding the target room (default: the active one)")
+    p.add_argument("--target-collection", help="the target room (default: the scene without the reference)")
+    p.add_argument("--roi", required=True, help="region-of-interest object names, comma-separated")
+    ref = p.add_mutually_exclusive_group(required=True)
+    ref.add_argument("--reference-collection", help="the reference room, a collection")
+    ref.add_argument("--reference-scene", help="the reference room, another scene of the file")
+    p.add_argument("--transfer-objects", default="", help="props to place, comma-separated")
+    p.add_argument("--transfer-path", default="", help="an animated object whose path to transfer")
+    p.add_argument("--path-mode", choices=("direct", "planned"), default="direct")
+    p.add_argument("--top-k", type=int, default=3)
+    p.add_argument("--map-index", type=int, default=0, help="which map transfers use (0: the best)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--preset", default=None)
+    p.add_argument("--surface-samples", type=int, default=analogy.Options.surface_samples)
+    p.add_argument("--out", required=True, help="the result .blend to write")
+    p.add_argument("--report", help="the JSON report to write")
+    return p
+
+
+def _objects(names: str, what: str) -> list[bpy.types.Object]:
+    found = []
+    for name in parse_id_list(names):
+        if name not in bpy.data.objects:
+            raise BadInput(f"{what}: there is no object named '{name}' in {bpy.data.filepath or 'the file'}")
+        found.append(bpy.data.objects[name])
+    return found
+
+
+def _output_path(text: str | None, what: str) -> Path | None:
+    if text is None:
+        return None
+    path = Path(text).resolve()
+    if not path.parent.is_dir():
+        raise BadInput(f"{what}: output folder '{path.parent}' does not exist")
+    return path
+
+
+def _configure(settings, args: argparse.Namespace) -> None:
+    if args.reference_scene is not None:
+        if args.reference_scene not in bpy.data.scenes:
+            raise BadInput(f"--reference-scene: there is no scene named '{args.reference_scene}'")
+        settings.reference_mode = "SCENE"
+        settings.reference_scene = bpy.data.scenes[args.reference_scene]
+    else:
+        if args.reference_collection not in bpy.data.collections:
+            raise BadInput(f"--reference-collection: there is no collection named '{args.reference_collection}'")
+        settings.reference_mode = "COLLECTION"
+        settings.reference_collection = bpy.data.collections[args.reference_collection]
+    if args.target_collection is not None:
+        if args.target_collection not in bpy.data.collections:
+            raise BadInput(f"--target-collection: there is no collection named '{args.target_collection}'")
+        settings.target_collection = bpy.data.collections[args.target_collection]
+    if args.top_k < 1:
+        raise BadInput(f"--top-k must be at least 1, got {args.top_k}")
+    settings.top_k = args.top_k
+    settings.seed = args.seed
+
+
+class _Unmappable(Exception):
+    """No map was found, but transfers were asked for."""
+
+
+def run_batch(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
+    """Do the whole batch on the open file; returns (exit status, report)."""
+    clock = time.perf_counter
+    start = clock()
+    out, report_path = _output_path(args.out, "--out"), _output_path(args.report, "--report")
+    if args.input is not None:
+        source = Path(args.input).resolve()
+        if not source.is_file():
+            raise BadInput(f"--input: '{source}' does not exist")
+        bpy.ops.wm.open_mainfile(filepath=str(source))
+    elif not bpy.data.filepath:
+        raise BadInput("no input file: pass --input rooms.blend (or run blender -b rooms.blend ...)")
+    if args.scene is not None and args.scene not in bpy.data.scenes:
+        raise BadInput(f"--scene: there is no scene named '{args.scene}'")
+    scene = bpy.data.scenes[args.scene] if args.scene else bpy.context.scene
+    with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
+        context = bpy.context
+        settings = scene.scene_analogy
+        _configure(settings, args)
+        roi = _objects(args.roi, "--roi")
+        props = _objects(args.transfer_objects, "--transfer-objects")
+        agents = _objects(args.transfer_path, "--transfer-path")
+        if len(agents) > 1:
+            raise BadInput("--transfer-path takes one object")
+        options = analogy.Options(surface_samples=args.surface_samples, preset=args.preset)
+        t0 = clock()
+        prepared = analogy.prepare_find(context, roi, options, ignore=[o.name for o in props + agents])
+        t1 = clock()
+        outcome = job.run(prepared.request)
+        notes = analogy.apply_outcome(prepared, outcome)
+        t2 = clock()
+        est = outcome.estimate
+        report: dict[str, Any] = {
+            "format": REPORT_FORMAT, "input": bpy.data.filepath, "output": str(out),
+            "scene": scene.name, "roi": prepared.roi, "reference": prepared.reference.label(),
+            "status": est.status, "chosen_map": args.map_index,
+            "maps": [{"cost": m.cost, "matches": m.matches, "affine": {"A": m.A.tolist(), "b": m.b.tolist()}}
+                     for m in est.maps],
+            "transferred": {"objects": [], "path": []}, "warnings": notes,
+        }
+        if est.status != "mapped" and (props or agents):
+            raise _Unmappable(f"no analogy of {', '.join(prepared.roi)} found in the reference "
+                              f"{prepared.reference.label()}: nothing transferred")
+        if est.status == "mapped":
+            if not 0 <= args.map_index < len(est.maps):
+                raise BadInput(f"--map-index {args.map_index} is out of range ({len(est.maps)} maps found)")
+            settings.active_map = args.map_index
+            if props:
+                report["transferred"]["objects"] = [w.to_json() for w in analogy.transfer_props(context, props, options)]
+            if agents:
+                report["transferred"]["path"] = [
+                    w.to_json() for w in analogy.transfer_agent(context, agents[0], args.path_mode, options)]
+        t3 = clock()
+    bpy.ops.wm.save_as_mainfile(filepath=str(out), copy=True)
+    report["timing_s"] = {"export": round(t1 - t0, 4), "estimate": round(t2 - t1, 4),
+                          "estimator": est.timing_s, "transfer": round(t3 - t2, 4),
+                          "total": round(clock() - start, 4)}
+    if report_path is not None:
+        write_json_atomic(report_path, report)
+    return 0, report
+
+
+def main(argv: Sequence[str]) -> int:
+    """Parse ``argv`` (script arguments, after ``--``), run, print one line; returns the exit status."""
+    try:
+        status, report = run_batch(parser().parse_args(list(argv)))
+    except BadInput as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except _Unmappable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_UNMAPPABLE
+    except Exception as exc:  # one line for the user; the traceback helps a bug report
+        import traceback  # noqa: PLC0415
+
+        traceback.print_exc()
+        print(f"error: internal error: {exc.__class__.__name__}: {exc}", file=sys.stderr)
+        return EXIT_INTERNAL
+    moved = len(report["transferred"]["objects"]) + len(report["transferred"]["path"])
+    best = f"best cost {report['maps'][0]['cost']:.3f}" if report["maps"] else "unmappable"
+    print(f"{report['status']}: {len(report['maps'])} map(s), {best}; {moved} object(s) written "
+          f"to {report['output']} in {report['timing_s']['total']:.1f} s")
+    return status
+
+

@@ -1,0 +1,139 @@
+"""Fixtures of the Blender tier: the built, installed and enabled extension, and the example rooms.
+
+The extension is installed into a local extension repository in a temporary
+folder (added through Blender's preferences API), so the installed package is
+``bl_ext.<that repository>.scene_analogy`` and nothing lands in the user's
+Blender folders. Blender's other user folders are redirected too
+(``BLENDER_USER_RESOURCES``), which only works when set before bpy is first
+imported, hence at import of this file. Every test reopens the generated
+two-room .blend, so no test sees another's changes.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGE_ID = "scene_analogy"
+USER_DIR = Path(tempfile.mkdtemp(prefix="scene-analogy-blender-user-"))
+os.environ.setdefault("BLENDER_USER_RESOURCES", str(USER_DIR))
+
+
+def run_python(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    """Run this Python on a script of the repository, from the repository root."""
+    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def archives(tmp_path_factory) -> list[Path]:
+    """The extension built and validated by tools/build_extension.py, one archive per platform."""
+    out = tmp_path_factory.mktemp("dist")
+    done = run_python("tools/build_extension.py", "--out-dir", str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    return sorted(out.glob("*.zip"))
+
+
+@dataclass(frozen=True)
+class Installed:
+    """The enabled extension: its package and the modules the tests drive directly."""
+
+    name: str            # bl_ext.<repository>.scene_analogy
+    package: ModuleType
+    folder: Path
+
+    def module(self, name: str) -> ModuleType:
+        return importlib.import_module(f"{self.name}.{name}")
+
+
+@pytest.fixture(scope="session")
+def installed(tmp_path_factory, archives) -> Installed:
+    """The linux-x64 archive installed through Blender's extension API into a temporary repository."""
+    import bpy
+
+    bpy.context.preferences.use_preferences_save = False
+    folder = tmp_path_factory.mktemp("extensions") / "scene_analogy_tests"
+    folder.mkdir()
+    assert bpy.ops.preferences.extension_repo_add(name="Scene Analogy Tests", type="LOCAL",
+                                                  use_custom_directory=True,
+                                                  custom_directory=str(folder)) == {"FINISHED"}
+    repos = bpy.context.preferences.extensions.repos
+    index = next(i for i, r in enumerate(repos) if r.directory == str(folder))
+    linux = next(a for a in archives if a.name.endswith("-linux_x64.zip"))
+    assert bpy.ops.extensions.package_install_files(filepath=str(linux), repo=repos[index].module,
+                                                   enable_on_install=True) == {"FINISHED"}
+    name = f"bl_ext.{repos[index].module}.{PACKAGE_ID}"
+    assert name in bpy.context.preferences.addons.keys()
+    package = importlib.import_module(name)
+    yield Installed(name, package, Path(package.__file__).parent)
+    bpy.ops.preferences.addon_disable(module=name)
+    bpy.ops.preferences.extension_repo_remove(index=index, remove_files=True)
+    shutil.rmtree(USER_DIR, ignore_errors=True)
+
+
+@dataclass(frozen=True)
+class Rooms:
+    blend: Path
+    truth: dict
+
+
+@pytest.fixture(scope="session")
+def rooms_file(tmp_path_factory) -> Rooms:
+    """The example two-room .blend, generated once by examples/make_rooms.py and saved."""
+    folder = tmp_path_factory.mktemp("rooms")
+    blend, truth = folder / "rooms.blend", folder / "truth.json"
+    done = run_python("examples/make_rooms.py", "--", "--out", str(blend), "--truth", str(truth))
+    assert done.returncode == 0, done.stdout + done.stderr
+    return Rooms(blend, json.loads(truth.read_text()))
+
+
+@pytest.fixture
+def rooms(installed, rooms_file):
+    """The two-room file reopened, reference RoomB, target RoomA, RoI (Desk, Chair) selected, undo ready."""
+    import bpy
+
+    bpy.ops.wm.open_mainfile(filepath=str(rooms_file.blend))
+    settings = bpy.context.scene.scene_analogy
+    settings.reference_collection = bpy.data.collections[rooms_file.truth["reference_collection"]]
+    settings.target_collection = bpy.data.collections[rooms_file.truth["target_collection"]]
+    select_objects(rooms_file.truth["roi"])
+    bpy.ops.ed.undo_push(message="test start")
+    return rooms_file
+
+
+def select_objects(names: list[str]) -> None:
+    import bpy
+
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj.name in names)
+    bpy.context.view_layer.objects.active = bpy.data.objects[names[0]] if names else None
+
+
+def scene_state() -> dict:
+    """What a failed or cancelled action must leave untouched."""
+    import bpy
+
+    settings = bpy.context.scene.scene_analogy
+    return {"objects": sorted(o.name for o in bpy.data.objects),
+            "collections": sorted(c.name for c in bpy.data.collections),
+            "actions": sorted(a.name for a in bpy.data.actions),
+            "status": settings.status, "maps": [m.map_json for m in settings.maps]}
+
+
+@pytest.fixture
+def select():
+    return select_objects
+
+
+@pytest.fixture
+def snapshot():
+    return scene_state
