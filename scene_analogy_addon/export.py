@@ -59,7 +59,13 @@ def is_result(obj: bpy.types.Object) -> bool:
 
 
 def is_structure(obj: bpy.types.Object) -> bool:
-    """Floor, walls and ceiling, recognised by the words of the object's name."""
+    """Floor, walls and ceiling, recognised by the words of the object's name.
+
+    A name that also names furniture ("Floor Lamp", "Wall Cabinet") or an
+    object the user labelled is furniture, not structure.
+    """
+    if LABEL_PROPERTY in obj.keys() or normalise_label(obj.name) is not None:
+        return False
     return bool(STRUCTURE_WORDS & set(normalise_text(obj.name).split()))
 
 
