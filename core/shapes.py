@@ -46,11 +46,13 @@ SHAPE_SAMPLES = 2048          # surface samples stored per shape (canonical fram
 POINTS_PER_OBJECT = 256       # surface points an object of a generated scene carries
 ASPECT_NEIGHBOURS = 100       # K of "top-K most similar aspect ratios" (§3.2.1)
 MIN_CATALOG_MODELS = 3        # labels with fewer catalog models also get the primitives
-SH3D_CATALOG_DIR = Path("sweethome3d") / "usr" / "share" / "sweethome3d" / "furniture"
+SH3D_ROOT = Path("sweethome3d")                      # where the .deb is unpacked in the cache
+SH3D_PACKAGE_FOLDER = Path("usr") / "share" / "sweethome3d" / "furniture"   # catalogs inside the .deb
+SH3D_CATALOG_DIR = SH3D_ROOT / SH3D_PACKAGE_FOLDER
 SHAPE_CACHE = Path("shapes") / "sh3d.npz"
-_SHAPE_CACHE_VERSION = 1
 _MIN_EXTENT = 0.01            # metres: flatter boxes are treated as 1 cm thick
 _SKIPPED_CATEGORIES = frozenset({"Characters", "Exterior", "Vehicles", "Staircases"})
+_MAX_ELEVATION_CM = 100.0     # models the catalog mounts higher (ceiling lights, wall cabinets) are skipped
 
 # Catalog model names that the label normaliser places wrongly (``"Double window
 # 3 panes"`` reads as a pan) or that name no indoor object of their label
@@ -109,10 +111,22 @@ def box_size(matrix_world: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(matrix_world)[:3, :3], axis=0)
 
 
+def inverse_3x3(m: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 matrix by its adjugate (no LAPACK call: tiny matrices, called often)."""
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(m, dtype=np.float64).tolist()
+    co = (e * i - f * h, f * g - d * i, d * h - e * g)
+    det = a * co[0] + b * co[1] + c * co[2]
+    if det == 0.0:
+        raise ValueError("the box frame is singular (a zero box extent)")
+    return np.array([[co[0], c * h - b * i, b * f - c * e],
+                     [co[1], a * i - c * g, c * d - a * f],
+                     [co[2], b * g - a * h, a * e - b * d]]) / det
+
+
 def to_canonical(points: np.ndarray, matrix_world: np.ndarray) -> np.ndarray:
     """World points in the canonical box frame of ``matrix_world`` (its inverse applied)."""
     m = np.asarray(matrix_world, dtype=np.float64)
-    return np.linalg.solve(m[:3, :3], (np.asarray(points) - m[:3, 3]).T).T
+    return (np.asarray(points) - m[:3, 3]) @ inverse_3x3(m[:3, :3]).T
 
 
 def to_world(canonical: np.ndarray, matrix_world: np.ndarray) -> np.ndarray:
@@ -174,7 +188,7 @@ def _centred_box(cx: float, cy: float, z0: float, sx: float, sy: float, z1: floa
 def _frustum(cx: float, cy: float, z0: float, z1: float, r0: float, r1: float,
              caps: tuple[bool, bool] = (True, True), segments: int = 20,
              axis: str = "z") -> Mesh:
-    """A (truncated) cone along ``axis``; ``axis="y"`` puts it on the front, z0..z1 along y."""
+    """A (truncated) cone from z0 to z1 along ``axis``; with ``axis="y"``, ``cy`` is its height."""
     a = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
     ring = np.stack([np.cos(a), np.sin(a)], axis=1)
     v = [np.column_stack([ring * r0, np.full(segments, z0)]),
@@ -189,9 +203,8 @@ def _frustum(cx: float, cy: float, z0: float, z1: float, r0: float, r1: float,
             t.append(np.column_stack([np.full(segments, n), offset + i, offset + j]))
             n += 1
     verts = np.concatenate(v)
-    if axis == "y":   # cone axis along -y (the front), cross-section in x/z
-        verts = np.column_stack([verts[:, 0], -verts[:, 2], verts[:, 1]])
-        verts += (cx, 0.0, cy)
+    if axis == "y":   # cross-section in x/z, centred at x = cx, z = cy
+        verts = verts[:, [0, 2, 1]] + (cx, 0.0, cy)
     else:
         verts += (cx, cy, 0.0)
     return verts, np.concatenate(t)
@@ -419,7 +432,7 @@ def _stove(w, d, h):
 
 
 def _washer(w, d, h):
-    return [*_block(w, d - 0.02, h, plinth=0.04), _frustum(0, h * 0.45, -d / 2 + 0.02, -d / 2 - 0.0, 0.2, 0.2, axis="y")]
+    return [*_block(w, d - 0.02, h, plinth=0.04), _frustum(0, h * 0.45, -d / 2, -d / 2 + 0.03, 0.2, 0.2, axis="y")]
 
 
 def _box_appliance(w, d, h):
@@ -681,7 +694,7 @@ def sh3d_label(name: str, category: str) -> str | None:
     return None if label in (None, OTHER) else label
 
 
-def _sh3d_to_canonical(vertices: np.ndarray, rotation: np.ndarray | None) -> np.ndarray:
+def sh3d_to_canonical(vertices: np.ndarray, rotation: np.ndarray | None) -> np.ndarray:
     """Sweet Home 3D model frame (y up, front +z) to ours (z up, front -y): (x, y, z) -> (x, -z, y)."""
     if rotation is not None:
         vertices = vertices @ rotation.T
@@ -693,7 +706,12 @@ def _seed_of(text: str) -> int:
 
 
 def read_sh3d_catalog(path: Path, samples: int = SHAPE_SAMPLES) -> list[Shape]:
-    """Shapes of every model of one ``.sh3f`` catalog whose name maps to a vocabulary label."""
+    """Shapes of the models of one ``.sh3f`` catalog whose name maps to a vocabulary label.
+
+    Models the catalog places more than 1 m above the floor (ceiling lamps,
+    wall cabinets, hoods) are skipped: the rooms' objects stand on the floor
+    or on furniture.
+    """
     try:
         archive = zipfile.ZipFile(path)
     except (OSError, zipfile.BadZipFile) as exc:
@@ -712,14 +730,15 @@ def read_sh3d_catalog(path: Path, samples: int = SHAPE_SAMPLES) -> list[Shape]:
             name, category = props.get(f"name#{i}", ""), props.get(f"category#{i}", "")
             label = sh3d_label(name, category)
             model = props[f"model#{i}"].lstrip("/")
-            if label is None or model not in members:
+            mounted = float(props.get(f"elevation#{i}", "0")) > _MAX_ELEVATION_CM
+            if label is None or mounted or model not in members:
                 continue
             where = f"{path.name}:{model}"
             vertices, triangles = read_obj(archive.read(model).decode("latin-1"), where)
             rotation = None
             if f"modelRotation#{i}" in props:
                 rotation = np.array(props[f"modelRotation#{i}"].split(), dtype=np.float64).reshape(3, 3)
-            vertices = _sh3d_to_canonical(vertices, rotation)
+            vertices = sh3d_to_canonical(vertices, rotation)
             points = sample_surface(vertices, triangles, samples, np.random.default_rng(_seed_of(where)))
             if len(points) < samples:
                 continue   # a model without surface area
@@ -731,10 +750,22 @@ def read_sh3d_catalog(path: Path, samples: int = SHAPE_SAMPLES) -> list[Shape]:
     return shapes
 
 
+def code_fingerprint(*modules: str) -> str:
+    """A digest of the named ``core`` source files: cached data built by other code is stale."""
+    digest = hashlib.sha256()
+    for name in modules:
+        digest.update((Path(__file__).parent / name).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _shape_cache_key() -> str:
+    return code_fingerprint("shapes.py", "sampling.py", "labels.py")
+
+
 def _save_shapes(shapes: Sequence[Shape], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, version=np.array(_SHAPE_CACHE_VERSION),
+    np.savez(tmp, version=np.array(_shape_cache_key()),
              points=np.stack([s.points for s in shapes]).astype(np.float32),
              aspect=np.stack([s.aspect for s in shapes]),
              **{k: np.array([getattr(s, k) for s in shapes], dtype=str)
@@ -743,11 +774,11 @@ def _save_shapes(shapes: Sequence[Shape], path: Path) -> None:
 
 
 def _load_shapes(path: Path) -> list[Shape] | None:
-    """Shapes from the ``.npz`` cache, or None when it is missing or from another version."""
+    """Shapes from the ``.npz`` cache, or None when it is missing or was made by other code."""
     if not path.is_file():
         return None
     with np.load(path, allow_pickle=False) as data:
-        if int(data["version"]) != _SHAPE_CACHE_VERSION:
+        if str(data["version"]) != _shape_cache_key():
             return None
         points = data["points"].astype(np.float64)
         fields = {k: data[k].tolist() for k in ("label", "source", "creator", "license", "name", "catalog")}
@@ -770,7 +801,6 @@ class ShapeLibrary:
             by_label.setdefault(shape.label, []).append(shape)
         self._by_label = {k: tuple(v) for k, v in by_label.items()}
         self._features = {k: aspect_feature(np.stack([s.aspect for s in v])) for k, v in self._by_label.items()}
-        self._points = {k: np.stack([s.points[:POINTS_PER_OBJECT] for s in v]) for k, v in self._by_label.items()}
 
     @classmethod
     def primitives(cls, seed: int = 0) -> "ShapeLibrary":
@@ -836,10 +866,6 @@ class ShapeLibrary:
         if len(candidates) == 0:
             raise KeyError(f"no shape for label '{label}'")
         return self._by_label[label][int(candidates[rng.integers(len(candidates))])]
-
-    def canonical_points(self, label: str) -> np.ndarray:
-        """(n_shapes, POINTS_PER_OBJECT, 3) stacked canonical samples of ``shapes_for(label)``."""
-        return self._points[label]
 
     def attributions(self) -> list[dict[str, str]]:
         """Creator, catalog, licence and model name of every CC-BY model in the library."""
