@@ -26,7 +26,7 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
-from .datasets import load_rooms
+from .datasets import SplitSizes, default_cache_dir, load_rooms
 from .field import FieldConfig, Neighbourhoods, gather_neighbourhoods, load_field, save_field
 from .field_torch import TorchDescriptorField, export_weights, neighbourhood_tensors
 from .keypoints import build_keypoint_scene
@@ -157,7 +157,7 @@ def _progress(step: int, total: int, loss: float, acc: float, started: float, ex
 
 
 def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | None,
-          device: str = "cpu", resume: bool = True, log=print) -> dict:
+          device: str = "cpu", resume: bool = True, log=print, sizes: SplitSizes | None = None) -> dict:
     """Train (or resume) and write checkpoints, the exported weights and a metrics log."""
     distributed = dist.is_available() and "WORLD_SIZE" in os.environ and int(os.environ["WORLD_SIZE"]) > 1
     rank = 0
@@ -166,9 +166,10 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         rank = dist.get_rank()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng([cfg.seed, rank])
-    shapes = ShapeLibrary.load(cache_dir) if cache_dir and cache_dir.exists() else ShapeLibrary.primitives()
-    train_rooms = load_rooms("train", cache_dir)
-    val_rooms = load_rooms("val", cache_dir)
+    cache_dir = cache_dir or default_cache_dir()
+    shapes = ShapeLibrary.load(cache_dir)            # primitives where the cache has no catalogs
+    train_rooms = load_rooms("train", cache_dir, sizes=sizes)
+    val_rooms = load_rooms("val", cache_dir, sizes=sizes)
     model = TorchDescriptorField(net, dropout=cfg.dropout).to(device)
     core_model: nn.Module = model
     if distributed:
@@ -256,6 +257,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--network", default=None,
                         help="JSON of FieldConfig overrides (default: the untrained preset's size)")
     parser.add_argument("--export", default=None, help="also copy the final weights to this .npz")
+    parser.add_argument("--rooms", default=None,
+                        help="procedural rooms per split as TRAIN,VAL,TEST (default: the prepared splits)")
     parser.add_argument("--threads", type=int, default=None,
                         help="torch threads (1 is fastest when other jobs share the cores)")
     args = parser.parse_args(argv)
@@ -270,9 +273,14 @@ def main(argv: list[str] | None = None) -> None:
                       scene_negatives=args.scene_negatives,
                       validate_every=args.validate_every, checkpoint_every=args.checkpoint_every,
                       val_triplets=args.val_triplets)
-    cache = Path(args.cache)
-    final = train(net, cfg, Path(args.out), cache if cache.exists() else None, args.device,
-                  resume=not args.no_resume)
+    sizes = None
+    if args.rooms:
+        try:
+            sizes = SplitSizes(*(int(v) for v in args.rooms.split(",")))
+        except (TypeError, ValueError):
+            parser.error("--rooms takes three counts: TRAIN,VAL,TEST")
+    final = train(net, cfg, Path(args.out), Path(args.cache), args.device,
+                  resume=not args.no_resume, sizes=sizes)
     if args.export and (not dist.is_initialized()) and os.environ.get("RANK", "0") == "0":
         Path(args.export).write_bytes((Path(args.out) / "field.npz").read_bytes())
     print(json.dumps(final))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from core.scene import parse_id_list, scene_to_json
-from conftest import run_core
+from core_fixtures import run_core
 
 HAND_WRITTEN = {
     "format": "scene-analogy.scene/1",

@@ -12,7 +12,7 @@ from core.labels import NUM_CLASSES
 from core.preset import load_preset
 from core.scene import Scene, SceneObject
 from core.scenemap import SceneMap
-from conftest import desk_pair
+from core_fixtures import desk_pair
 
 ROI = ["Desk", "Chair", "Lamp"]
 

@@ -14,7 +14,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import Delaunay, cKDTree
 
-from conftest import desk_pair, run_core
+from core_fixtures import desk_pair, run_core
 from core.errors import BadInput
 from core.estimator import Estimate, estimate_to_json
 from core.jsonio import read_json, write_json_atomic

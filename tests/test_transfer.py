@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
-from conftest import desk_pair, run_core
+from core_fixtures import desk_pair, run_core
 from core.errors import BadInput
 from core.estimator import Estimate, Estimator, estimate_to_json
 from core.jsonio import read_json, write_json_atomic

@@ -1,0 +1,38 @@
+"""Helpers shared by the core tests: the CLI as a subprocess, synthetic rooms with a known map."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from core.scene import Scene, SceneObject
+from core.synthetic import RigidMotion, desk_group, moved_copy, random_room
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_core(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``python -m core ...`` in a subprocess, as a user runs it."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "core", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd or ROOT, env=env, timeout=300)
+
+
+def desk_pair(seed: int = 0, yaw: float = 1.1, mirror: bool = True,
+              distractors: int = 6) -> tuple[Scene, Scene, RigidMotion]:
+    """Target: a desk group among other furniture. Reference: the room rigidly moved
+    (and mirrored), plus distractor objects away from the group."""
+    rng = np.random.default_rng(seed)
+    group = desk_group((4.0, 4.0), 0.3, rng)
+    others = random_room(8, rng, extent=8.0, avoid=[(4.0, 4.0, 2.0)])
+    target = Scene(tuple(group + others), None, "target")
+    motion = RigidMotion(yaw, np.array([10.0, -3.0, 0.0]), mirror)
+    ref = moved_copy(target, motion)
+    keep_free = [(4.0, 4.0, 2.5)] + [(o.centroid[0], o.centroid[1], 1.0) for o in others]
+    extra = random_room(distractors, np.random.default_rng(seed + 100), extent=8.0,
+                        avoid=keep_free, prefix="distractor")
+    moved_extra = tuple(SceneObject(o.id, o.label, motion.apply(o.points)) for o in extra)
+    return target, Scene(ref.objects + moved_extra, None, "reference"), motion
+
