@@ -131,8 +131,6 @@ def test_agent_path_with_the_true_map_is_the_mapped_path(installed, rooms):
     assert np.dot(facing, walk) / np.linalg.norm(walk) == pytest.approx(1.0, abs=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="the default preset is the untrained field: its map of the example "
-                                       "puts the agent's farthest keyframes about 0.4 m off (props: 0.08 m)")
 def test_agent_path_from_find_keeps_keyframes_and_follows_the_expected_path(installed, rooms):
     import bpy
 

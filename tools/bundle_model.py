@@ -1,0 +1,60 @@
+"""Bundle trained weights into presets/: the weight file, the default preset, the attribution list.
+
+    python tools/bundle_model.py [--weights cache/train/field.npz] [--cache cache]
+
+Copies the exported field (plain .npz, checked by ``core.field.load_field``) to
+``presets/field_trained.npz``, points ``presets/default.json`` at it, and
+writes ``presets/ATTRIBUTION.md`` listing every CC-BY model of the shape
+library the training data was built from (creator, catalog, licence). Prints
+the training record for the model card.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+from core.field import load_field
+from core.preset import PRESET_DIR, load_preset
+from core.shapes import ShapeLibrary
+
+
+def attribution_markdown(rows: list[dict[str, str]]) -> str:
+    lines = ["# Attribution of the furniture models used to build the training data", "",
+             "The bundled descriptor field was trained on rooms furnished with these Sweet Home 3D",
+             "models (Debian package `sweethome3d-furniture`), which are licensed CC-BY: each is",
+             "credited here. The models themselves are not shipped.", "",
+             "| model | creator | catalog | license |", "|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["catalog"], r["name"])):
+        lines.append(f"| {r['name']} | {r['creator']} | {r['catalog']} | {r['license']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--weights", default="cache/train/field.npz")
+    parser.add_argument("--cache", default="cache")
+    parser.add_argument("--rho-valid", type=float, required=True,
+                        help="validity threshold chosen on the validation pairs")
+    args = parser.parse_args()
+    weights = load_field(args.weights)
+    if not weights.meta.get("trained"):
+        raise SystemExit(f"{args.weights}: not a trained field")
+    target = PRESET_DIR / "field_trained.npz"
+    shutil.copyfile(args.weights, target)
+    base = json.loads((PRESET_DIR / "untrained.json").read_text())
+    base.update({"name": "default", "field_file": target.name, "trained": True,
+                 "rho_valid": args.rho_valid,
+                 "description": "Descriptor field trained by core.train on procedural + AI2-THOR rooms "
+                                "(see MODEL_CARD.md)."})
+    (PRESET_DIR / "default.json").write_text(json.dumps(base, indent=1) + "\n")
+    rows = ShapeLibrary.load(Path(args.cache)).attributions()
+    (PRESET_DIR / "ATTRIBUTION.md").write_text(attribution_markdown(rows))
+    load_preset("default")
+    print(json.dumps({"weights": str(target), "bytes": target.stat().st_size,
+                      "attributions": len(rows), "meta": weights.meta}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
