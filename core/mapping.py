@@ -355,12 +355,48 @@ class MapProblem:
     ref_field: InterpolatedField
 
 
+def _roi_centroids(problem: MapProblem) -> np.ndarray:
+    return np.array([problem.roi_points[problem.roi_owner == k].mean(axis=0)
+                     for k in range(len(problem.roi))])
+
+
 def _matches(problem: MapProblem, A: np.ndarray, b: np.ndarray, threshold: float) -> list[int | None]:
-    cents = np.array([problem.roi_points[problem.roi_owner == k].mean(axis=0)
-                      for k in range(len(problem.roi))])
-    warped = cents @ A.T + b
+    warped = _roi_centroids(problem) @ A.T + b
     labels = [problem.target.labels[i] for i in problem.roi]
     return match_objects(warped, labels, problem.reference, threshold)
+
+
+def align_to_matches(cands: Candidates, c: int, src: np.ndarray, dst: np.ndarray) -> None:
+    """Re-seat candidate ``c`` (yaw, planar translation) on matched object centroids.
+
+    2-D Procrustes with the candidate's mirror and scale fixed: the inlier objects
+    found by the Hungarian matching pin the initial map down better than the one
+    object pair it was generated from. Needs two matches or more.
+    """
+    m = np.array([-1.0 if cands.mirror[c] else 1.0, 1.0, 1.0])
+    u = (src * cands.sigma[c] * m)[:, :2]
+    v = dst[:, :2]
+    uc, vc = u - u.mean(axis=0), v - v.mean(axis=0)
+    h = uc.T @ vc
+    yaw = float(np.arctan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1]))
+    r = rotation_z(np.array(yaw))[:2, :2]
+    cands.yaw[c] = yaw
+    cands.b[c, :2] = v.mean(axis=0) - r @ u.mean(axis=0)
+
+
+def reseat_on_matches(problem: MapProblem, cands: Candidates, preset: Preset) -> Candidates:
+    """Align every candidate to its matched centroids, then re-cost and merge duplicates."""
+    centroids = _roi_centroids(problem)
+    As = cands.A()
+    cands = cands.take(np.arange(len(cands.cost)))
+    for c in range(len(cands.cost)):
+        match = _matches(problem, As[c], cands.b[c], preset.outlier_distance)
+        pairs = [(k, j) for k, j in enumerate(match) if j is not None]
+        if len(pairs) >= 2:
+            align_to_matches(cands, c, centroids[[k for k, _ in pairs]],
+                             problem.reference.centroids[[j for _, j in pairs]])
+    cands.cost = coarse_costs(cands, problem.roi_points, problem.roi_features, problem.ref_field)
+    return merge_duplicates(cands, problem.roi_points, preset.duplicate_distance)
 
 
 def _select_for_refinement(problem: MapProblem, cands: Candidates, preset: Preset
@@ -403,6 +439,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
         timing["affine"] = clock() - t0
         return []
     cands = merge_duplicates(pool.take(keep), problem.roi_points, preset.duplicate_distance)
+    if preset.align_matched_centroids:
+        cands = reseat_on_matches(problem, cands, preset)
     cands, weight = _select_for_refinement(problem, cands, preset)
     timing["affine"] = clock() - t0
     check()

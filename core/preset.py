@@ -35,6 +35,7 @@ class Preset:
     coarse_max_cost: float = 1.5        # candidates above this coarse cost are dropped
     duplicate_distance: float = 0.1     # candidates whose warped RoI differ less are one
     outlier_distance: float = 2.0       # Hungarian outlier threshold (supplement A.2)
+    align_matched_centroids: bool = True  # re-seat candidates on their matched centroids
     max_refined: int = 6                # candidates refined after outlier rejection
     refine_steps: int = 40              # Adam steps on yaw, translation, per-axis scale
     refine_lr_translation: float = 0.03
