@@ -9,10 +9,11 @@ harness scores every method alike.
   RoI object on a reference object of the same label. Hypotheses: every
   reference candidate of the RoI's most distinctive label x the 8 yaw/mirror
   starts; each is refined by alternating a label-constrained Hungarian
-  assignment of centroids and an Umeyama fit; hypotheses are scored by the mean
-  distance of the RoI keypoints to the nearest reference point of the same
-  label. Unmappable when no RoI label occurs in the reference or the best score
-  exceeds ``valid``.
+  assignment of centroids (ungated first, then gated) and an Umeyama fit;
+  hypotheses are ranked by the mean distance of the RoI keypoints to the
+  nearest reference point of the same label. Unmappable when no RoI label
+  occurs in the reference or no hypothesis puts more than half of the RoI
+  objects on same-label objects (mean distance within ``valid``).
 * ``SceneGraphMatcher`` — supplement C.1: rule-based relation graphs
   (support / adjacent / near from the objects' keypoints, after Jia et al.),
   the reference subgraph most similar to the RoI subgraph by the Jaccard
@@ -31,16 +32,18 @@ import itertools
 import time
 from collections import Counter
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import Delaunay, QhullError, cKDTree
+from scipy.spatial import cKDTree
 
 from ..estimator import Estimate
 from ..labels import normalise_label
 from ..sampling import farthest_point_sampling
 from ..scene import Scene
 from ..scenemap import SceneMap
+from .pairs import inside_hull
 
 MIRROR_X = np.diag([-1.0, 1.0])
 PROHIBITIVE = 1e6
@@ -145,7 +148,7 @@ def label_assignment(src: list[ObjectSummary], src_centroids: np.ndarray,
     same = np.array([[a.label is not None and a.label == b.label for b in ref] for a in src])
     cost = np.where(same, cost, PROHIBITIVE)
     rows, cols = linear_sum_assignment(cost)
-    return [(int(r), int(c)) for r, c in zip(rows, cols) if cost[r, c] <= gate]
+    return [(int(r), int(c)) for r, c in zip(rows, cols) if same[r, c] and cost[r, c] <= gate]
 
 
 # ----------------------------------------------------------------------------------------
@@ -167,23 +170,31 @@ class SameLabelDistance:
                 by_label.setdefault(r.label, []).append(r.points)
         return cls({k: cKDTree(np.concatenate(v)) for k, v in by_label.items()}, cap)
 
-    def mean(self, points: list[np.ndarray], labels: list[str | None]) -> float:
-        dists = []
-        for pts, label in zip(points, labels):
+    def per_object(self, points: list[np.ndarray], labels: list[str | None]) -> np.ndarray:
+        """Mean capped distance of each object's points to the nearest same-label point."""
+        out = np.full(len(points), self.cap)
+        for i, (pts, label) in enumerate(zip(points, labels)):
             if label in self.trees:
-                dists.append(np.minimum(self.trees[label].query(pts)[0], self.cap))
-            else:
-                dists.append(np.full(len(pts), self.cap))
-        return float(np.concatenate(dists).mean())
+                out[i] = float(np.minimum(self.trees[label].query(pts)[0], self.cap).mean())
+        return out
 
 
 @dataclass(frozen=True)
 class RigidLabelMatcher:
-    """One similarity transform matching RoI objects to same-label reference objects."""
+    """One similarity transform matching RoI objects to same-label reference objects.
+
+    An RoI object is an inlier when its keypoints lie on average within
+    ``inlier`` of same-label reference points; a hypothesis is valid when more
+    than half the RoI objects are inliers and their mean distance is at most
+    ``valid`` (so a group of three or more with one member missing can still
+    be mapped, but a single shared object is no analogy).
+    Hypotheses are ranked by the mean over all RoI objects.
+    """
 
     name: str = "Rigid label matcher"
     gate: float = 1.0        # m: a centroid pair farther apart after the fit is no match
-    valid: float = 0.25      # m: mean same-label keypoint distance above which: unmappable
+    inlier: float = 0.5      # m: mean same-label distance of an inlier object
+    valid: float = 0.25      # m: mean distance of the inliers above which: unmappable
     iterations: int = 5
     budget: int = 50
 
@@ -198,39 +209,45 @@ class RigidLabelMatcher:
             return _result([], roi_ids, started)
         anchor = min(present, key=lambda i: (ref_labels[roi[i].label], -len(roi[i].points)))
         scorer = SameLabelDistance.of(ref, cap=1.0)
-        roi_pts = [o.points for o in roi]
+        labels = [o.label for o in roi]
         roi_c = np.stack([o.centroid for o in roi])
-        hypotheses: list[tuple[float, Similarity, tuple[tuple[int, int], ...]]] = []
+        hypotheses: list[tuple[float, Similarity, np.ndarray]] = []
         for cand in (j for j, r in enumerate(ref) if r.label == roi[anchor].label):
             for k, mirror in itertools.product(range(4), (False, True)):
                 start = yaw_matrix(k * np.pi / 2) @ (MIRROR_X if mirror else np.eye(2))
                 sim = fit_similarity(roi_c[anchor], ref[cand].centroid, mirror, fallback=start)
                 pairs: list[tuple[int, int]] = [(anchor, cand)]
-                for _ in range(self.iterations):
-                    new_pairs = label_assignment(roi, sim(roi_c), ref, self.gate) or pairs
+                for it in range(self.iterations):
+                    # the first assignment is ungated: a start is up to 45 degrees off
+                    gate = np.inf if it == 0 else self.gate
+                    new_pairs = label_assignment(roi, sim(roi_c), ref, gate) or pairs
                     src = roi_c[[p for p, _ in new_pairs]]
                     dst = np.stack([ref[q].centroid for _, q in new_pairs])
                     sim = fit_similarity(src, dst, mirror, fallback=sim.Q)
                     if new_pairs == pairs:
                         break
                     pairs = new_pairs
-                score = scorer.mean([sim(p) for p in roi_pts], [o.label for o in roi])
-                hypotheses.append((score, sim, tuple(pairs)))
+                dist = scorer.per_object([sim(o.points) for o in roi], labels)
+                hypotheses.append((float(dist.mean()), sim, dist))
         hypotheses.sort(key=lambda h: h[0])
         maps: list[SceneMap] = []
         seen: set[tuple[tuple[int, int], ...]] = set()
-        all_roi_points = np.concatenate(roi_pts)
-        for score, sim, pairs in hypotheses:
-            if score > self.valid or len(maps) >= top_k:
+        all_roi_points = np.concatenate([o.points for o in roi])
+        for _, sim, dist in hypotheses:
+            if len(maps) >= top_k:
                 break
-            final = tuple(label_assignment(roi, sim(roi_c), ref, self.gate))
+            inliers = dist <= self.inlier
+            if 2 * inliers.sum() <= len(roi) or dist[inliers].mean() > self.valid:
+                continue
+            final = tuple(p for p in label_assignment(roi, sim(roi_c), ref, self.gate)
+                          if inliers[p[0]])
             if final in seen:
                 continue
             seen.add(final)
             matched = dict(final)
             matches = {o.id: (ref[matched[i]].id if i in matched else None)
                        for i, o in enumerate(roi)}
-            maps.append(as_scene_map(sim, score, matches, all_roi_points))
+            maps.append(as_scene_map(sim, float(dist[inliers].mean()), matches, all_roi_points))
         return _result(maps, roi_ids, started)
 
 
@@ -248,38 +265,41 @@ class SceneGraph:
     nodes: list[ObjectSummary]
     edges: dict[tuple[int, int], str]
 
-    def neighbours(self, i: int) -> set[int]:
-        return {j for (a, j) in self.edges if a == i}
+    @cached_property
+    def adjacency(self) -> dict[int, set[int]]:
+        out: dict[int, set[int]] = {i: set() for i in range(len(self.nodes))}
+        for a, b in self.edges:
+            out[a].add(b)
+        return out
 
     def node_feature(self, i: int, subset: tuple[int, ...]) -> np.ndarray:
         """Normalised histogram of the relation types of i's edges within ``subset``."""
-        inside = set(subset)
-        counts = Counter(r for (a, b), r in self.edges.items() if a == i and b in inside)
+        counts = Counter(self.edges[(i, j)] for j in self.adjacency[i] & set(subset))
         hist = np.array([counts[r] for r in RELATIONS], float)
         return hist / max(hist.sum(), 1.0)
 
     def triplets(self, subset: tuple[int, ...]) -> Counter:
-        inside = set(subset)
-        return Counter((self.nodes[a].label, r, self.nodes[b].label)
-                       for (a, b), r in self.edges.items() if a in inside and b in inside)
+        return Counter((self.nodes[a].label, self.edges[(a, b)], self.nodes[b].label)
+                       for a, b in itertools.permutations(subset, 2) if (a, b) in self.edges)
 
 
 def _rests_on(upper: ObjectSummary, lower: ObjectSummary, contact: float) -> bool:
     """upper's bottom is at lower's top and upper's centre is above lower's footprint."""
     if abs(upper.points[:, 2].min() - lower.points[:, 2].max()) > contact:
         return False
-    try:
-        return bool(Delaunay(lower.points[:, :2]).find_simplex(upper.centroid[:2]) >= 0)
-    except QhullError:
-        return False
+    return bool(inside_hull(lower.points[:, :2], upper.centroid[None, :2])[0])
 
 
 def relation_graph(objects: list[ObjectSummary], adjacent: float = 0.25, near: float = 1.0,
                    contact: float = 0.1) -> SceneGraph:
     """Rule-based relations from keypoint gaps and heights (after SceneVerse, Jia et al. 2024)."""
     trees = [cKDTree(o.points) for o in objects]
+    centres = [o.centroid for o in objects]
+    radii = [float(np.max(np.linalg.norm(o.points - c, axis=1))) for o, c in zip(objects, centres)]
     edges: dict[tuple[int, int], str] = {}
     for i, j in itertools.combinations(range(len(objects)), 2):
+        if np.linalg.norm(centres[i] - centres[j]) - radii[i] - radii[j] >= near:
+            continue
         gap = float(trees[j].query(objects[i].points)[0].min())
         if gap >= near:
             continue
@@ -293,17 +313,23 @@ def relation_graph(objects: list[ObjectSummary], adjacent: float = 0.25, near: f
     return SceneGraph(objects, edges)
 
 
-def connected_subsets(graph: SceneGraph, max_size: int, limit: int) -> list[tuple[int, ...]]:
-    """All connected node subsets of 1..max_size nodes (at most ``limit``), each once."""
+def connected_subsets(graph: SceneGraph, max_size: int, limit: int,
+                      nodes: set[int] | None = None) -> list[tuple[int, ...]]:
+    """Connected subsets of 1..max_size of ``nodes`` (default: all; at most ``limit``), each once.
+
+    Connectivity is that of the subgraph induced on ``nodes``.
+    """
+    allowed = set(range(len(graph.nodes))) if nodes is None else set(nodes)
     out: set[tuple[int, ...]] = set()
-    frontier = {(i,) for i in range(len(graph.nodes))}
+    frontier = {(i,) for i in allowed}
     while frontier and len(out) < limit:
         out |= frontier
         grown: set[tuple[int, ...]] = set()
         for sub in frontier:
             if len(sub) >= max_size:
                 continue
-            for n in set().union(*(graph.neighbours(i) for i in sub)) - set(sub):
+            around = set().union(*(graph.adjacency[i] for i in sub)) & allowed
+            for n in around - set(sub):
                 grown.add(tuple(sorted(sub + (n,))))
         frontier = grown - out
     return sorted(out)[:limit]
@@ -357,9 +383,11 @@ class SceneGraphMatcher:
         g_roi = relation_graph(roi)
         g_ref = relation_graph(ref)
         whole = tuple(range(len(roi)))
+        # A node whose label the RoI lacks only lowers both Jaccard coefficients, so the
+        # subgraphs worth listing are those over reference nodes of the RoI's labels.
         roi_labels = {o.label for o in roi}
-        candidates = [s for s in connected_subsets(g_ref, len(roi), self.subset_limit)
-                      if roi_labels & {ref[i].label for i in s}]
+        nodes = {i for i, r in enumerate(ref) if r.label in roi_labels}
+        candidates = connected_subsets(g_ref, len(roi), self.subset_limit, nodes)
         scored = sorted(((subgraph_similarity(g_roi, whole, g_ref, s), s) for s in candidates),
                         key=lambda x: -x[0])
         maps: list[SceneMap] = []

@@ -17,11 +17,15 @@ Every metric is a small pure function of point arrays; the harness
 
 Chamfer distance. The supplement (Eq. C.1) writes CD(X, Y) as a *sum* over
 both point sets of nearest-neighbour distances. A sum grows with the number of
-points and cannot be compared with a threshold in metres, so we use the
-mean-normalised form of the same two-sided expression,
-``CD(X, Y) = mean_x min_y |x - y| + mean_y min_x |y - x|`` (unsquared
-Euclidean distances), which is in metres and independent of the sampling
-density.
+points and cannot be compared with a threshold in metres, so we divide it by
+its number of terms:
+``CD(X, Y) = (sum_x min_y |x - y| + sum_y min_x |y - x|) / (|X| + |Y|)``,
+the mean unsquared nearest-neighbour distance over the points of both sets, in
+metres and independent of the sampling density. (Summing the two one-sided
+means instead doubles the value: with every kept object replaced by another
+shape of its label, even an exact box-to-box map then sits at 0.1-0.17 m, on
+the 0.15 threshold, and the metric measures shape dissimilarity rather than
+the map.)
 
 Semantic check. The reference object P_i^match is the reference object whose
 centroid is nearest the centroid of F(P_i) (supplement C.4). Unlike the public
@@ -86,13 +90,13 @@ def bijectivity_pcp(round_trip: np.ndarray, points: np.ndarray, alpha: float) ->
 
 
 def chamfer_distance(x: np.ndarray, y: np.ndarray) -> float:
-    """Two-sided, mean-normalised Chamfer distance in metres (see the module docstring)."""
+    """Two-sided Chamfer distance divided by its number of terms, in metres (module docstring)."""
     a, b = _points(x), _points(y)
     if len(a) == 0 or len(b) == 0:
         raise ValueError("Chamfer distance of an empty point set")
-    ab = cKDTree(b).query(a)[0].mean()
-    ba = cKDTree(a).query(b)[0].mean()
-    return float(ab + ba)
+    ab = cKDTree(b).query(a)[0].sum()
+    ba = cKDTree(a).query(b)[0].sum()
+    return float((ab + ba) / (len(a) + len(b)))
 
 
 @dataclass(frozen=True)

@@ -33,8 +33,9 @@ Hard set, each pair tagged with its variation:
   member's label stands beside the group;
 * ``naming``: reference labels written the ways people write them;
 * ``near-miss``: the reference keeps one member of the group and drops every
-  other object of the group's other labels: it shares at most one label with
-  the group and has no arrangement of it (must come out unmappable).
+  other object of the group's labels: it shares one object, hence at most one
+  label, with the group and has no arrangement of it (must come out
+  unmappable).
 """
 from __future__ import annotations
 
@@ -45,13 +46,14 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.ndimage import binary_erosion, distance_transform_edt
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import Delaunay, QhullError
+from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.distance import cdist
 
 from ..labels import normalise_label
 from ..sampling import derive_corners, farthest_point_sampling
 from ..scene import Scene, SceneObject
-from ..shapes import POINTS_PER_OBJECT, ShapeLibrary, box_size, place_shape, to_canonical
+from ..shapes import (POINTS_PER_OBJECT, ShapeLibrary, box_size, place_shape, to_canonical,
+                      to_world)
 
 PROCEDURAL, GROUP, HARD = "procedural", "group", "hard"
 HARD_TAGS = ("deform", "decoy", "partial", "naming", "near-miss")
@@ -128,10 +130,6 @@ class PairRecipe:
 # object geometry
 # ----------------------------------------------------------------------------------------
 
-def _homogeneous(points: np.ndarray, T: np.ndarray) -> np.ndarray:
-    return points @ T[:3, :3].T + T[:3, 3]
-
-
 def object_pose(obj: SceneObject) -> np.ndarray:
     """The object's matrix_world, or the axis-aligned box of its points when it has none."""
     if obj.matrix_world is not None:
@@ -157,11 +155,10 @@ def object_size(obj: SceneObject) -> float:
     return float(np.prod(np.maximum(ext, 0.01)))
 
 
-def transformed(obj: SceneObject, T: np.ndarray, new_id: str | None = None,
-                label: str | None = None) -> SceneObject:
+def transformed(obj: SceneObject, T: np.ndarray, new_id: str | None = None) -> SceneObject:
     """The object moved by the 4x4 transform T (points and pose)."""
     M = None if obj.matrix_world is None else T @ obj.matrix_world
-    return SceneObject(new_id or obj.id, label or obj.label, _homogeneous(obj.points, T), M)
+    return SceneObject(new_id or obj.id, obj.label, to_world(obj.points, T), M)
 
 
 def planar_motion(yaw: float, translation: np.ndarray, mirror: bool = False,
@@ -202,9 +199,10 @@ def supported_by(upper: SceneObject, lower: SceneObject, tolerance: float = 0.05
 def inside_hull(hull_points: np.ndarray, queries: np.ndarray) -> np.ndarray:
     """Which query points (Q, 2) lie in the 2-D convex hull of ``hull_points``."""
     try:
-        return Delaunay(hull_points).find_simplex(queries) >= 0
+        eq = ConvexHull(hull_points).equations          # outward normals n, offsets c: n.x + c <= 0
     except QhullError:
         return np.zeros(len(queries), bool)
+    return np.all(queries @ eq[:, :2].T + eq[:, 2] <= 1e-12, axis=1)
 
 
 def inside_polygon(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
@@ -256,9 +254,7 @@ class FloorGrid:
 
     def footprint(self, obj: SceneObject) -> np.ndarray:
         """(H, W) cells whose centre lies under the object (2-D hull of its points)."""
-        return self.hull_cells(obj.points[:, :2])
-
-    def hull_cells(self, xy: np.ndarray) -> np.ndarray:
+        xy = obj.points[:, :2]
         mask = np.zeros(self.inside.shape, bool)
         lo = np.floor((xy.min(axis=0) - self.origin) / self.cell).astype(int)
         hi = np.ceil((xy.max(axis=0) - self.origin) / self.cell).astype(int) + 1
@@ -322,25 +318,47 @@ def select_group(room: Scene, rng: np.random.Generator, recipe: PairRecipe,
     return [seed.id] + [objs[i].id for i in order]
 
 
-def jittered(obj: SceneObject, rng: np.random.Generator, recipe: PairRecipe) -> SceneObject:
+def jitter_motion(obj: SceneObject, rng: np.random.Generator, recipe: PairRecipe) -> np.ndarray:
     """Pose perturbation of a context object: U(+-5 cm) in x, y and U(+-10 deg) yaw."""
     shift = np.append(rng.uniform(-recipe.jitter_translation, recipe.jitter_translation, 2), 0.0)
     yaw = rng.uniform(-recipe.jitter_yaw, recipe.jitter_yaw)
-    return transformed(obj, planar_motion(yaw, shift, pivot=box_center(obj)))
+    return planar_motion(yaw, shift, pivot=box_center(obj))
+
+
+def support_of(objects: Sequence[SceneObject]) -> dict[str, str]:
+    """id -> id of the object it stands on, for objects standing on another one."""
+    out = {}
+    for o in objects:
+        base = next((b for b in objects if supported_by(o, b)), None)
+        if base is not None:
+            out[o.id] = base.id
+    return out
 
 
 def perturb_context(objects: Sequence[SceneObject], keep: set[str], protect: set[str],
                     rng: np.random.Generator, recipe: PairRecipe) -> list[SceneObject]:
-    """Objects outside ``keep``: removed with p (never those in ``protect``) or jittered."""
-    out = []
-    for o in objects:
+    """Objects outside ``keep``: removed with p (never those in ``protect``) or jittered.
+
+    What stands on another object shares its fate: it goes when its support is
+    removed and moves with it when it is jittered; supports of kept objects stay.
+    """
+    base_of = support_of(objects)
+    protect = protect | {base_of[k] for k in keep if k in base_of}
+    motion: dict[str, np.ndarray | None] = {}      # None: removed
+    def depth(oid: str) -> int:
+        return 0 if oid not in base_of else 1 + depth(base_of[oid])
+
+    for o in sorted(objects, key=lambda o: depth(o.id)):        # supports first
+        base = base_of.get(o.id)
         if o.id in keep:
-            out.append(o)
+            motion[o.id] = np.eye(4)
+        elif base is not None and base in motion:
+            motion[o.id] = motion[base]
         elif o.id not in protect and rng.random() < recipe.p_remove:
-            continue
+            motion[o.id] = None
         else:
-            out.append(jittered(o, rng, recipe))
-    return out
+            motion[o.id] = jitter_motion(o, rng, recipe)
+    return [transformed(o, motion[o.id]) for o in objects if motion[o.id] is not None]
 
 
 def label_histogram(scene: Scene) -> Counter:
@@ -362,7 +380,7 @@ def most_similar_room(room: Scene, rooms: Sequence[Scene]) -> Scene:
 
 def add_objects(objects: list[SceneObject], ring: np.ndarray, donors: Sequence[SceneObject],
                 count: int, rng: np.random.Generator, recipe: PairRecipe, floor_z: float,
-                grid: FloorGrid | None = None, prefix: str = "added") -> list[SceneObject]:
+                grid: FloorGrid | None = None) -> list[SceneObject]:
     """Up to ``count`` donor objects at random collision-free floor positions, random yaw."""
     grid = grid or FloorGrid.of(ring, objects, recipe.grid_cell)
     added: list[SceneObject] = []
@@ -376,7 +394,7 @@ def add_objects(objects: list[SceneObject], ring: np.ndarray, donors: Sequence[S
         c = box_center(donor)
         shift = np.array([xy[0] - c[0], xy[1] - c[1], floor_z - donor.points[:, 2].min()])
         moved = transformed(donor, planar_motion(rng.uniform(0, 2 * np.pi), shift, pivot=c),
-                            new_id=f"{prefix}.{len(added)}.{donor.id}")
+                            new_id=f"added.{len(added)}.{donor.id}")
         added.append(moved)
         grid = grid.with_object(moved)
     return added
@@ -396,7 +414,7 @@ def finish_reference(objects: Sequence[SceneObject], corners: np.ndarray | None,
     order = rng.permutation(len(objects))
     renamed = {objects[i].id: f"obj_{k:03d}" for k, i in enumerate(order)}
     moved = tuple(transformed(objects[i], G, new_id=renamed[objects[i].id]) for i in order)
-    moved_corners = None if corners is None else _homogeneous(corners, G)
+    moved_corners = None if corners is None else to_world(corners, G)
     return Scene(moved, moved_corners, name), renamed
 
 
@@ -576,12 +594,13 @@ def _decoy(objects: list[SceneObject], group: list[str], protect: set[str], ring
     return out, grid
 
 
-def _extra_beside(objects: list[SceneObject], group: list[str], ring: np.ndarray,
+def _extra_beside(objects: list[SceneObject], group: list[str], ring: np.ndarray, floor_z: float,
                   ctx: PairContext, rng: np.random.Generator) -> list[SceneObject] | None:
     """A new object of a member's label standing within 1 m of the group."""
     recipe = ctx.recipe
     members = [o for o in objects if o.id in group]
-    model = members[rng.integers(len(members))]
+    standing = [o for o in members if rests_on_floor(o, floor_z)] or members
+    model = standing[rng.integers(len(standing))]
     grid = FloorGrid.of(ring, objects, recipe.grid_cell)
     clearance = grid.clearance()
     need = footprint_radius(model) + recipe.clearance
@@ -594,7 +613,8 @@ def _extra_beside(objects: list[SceneObject], group: list[str], ring: np.ndarray
         return None
     i, j = ok[rng.integers(len(ok))]
     c = box_center(model)
-    shift = np.array([grid.centres[i, j, 0] - c[0], grid.centres[i, j, 1] - c[1], 0.0])
+    shift = np.array([grid.centres[i, j, 0] - c[0], grid.centres[i, j, 1] - c[1],
+                      floor_z - model.points[:, 2].min()])
     extra = transformed(model, planar_motion(rng.uniform(0, 2 * np.pi), shift, pivot=c),
                         new_id=f"extra.{model.id}")
     return objects + [ctx.reshape(extra, rng)]
@@ -612,13 +632,10 @@ def build_variant_pair(room: Scene, tag: str, ctx: PairContext, rng: np.random.G
         return None
     objects = list(room.objects)
     group_labels = {normalise_label(room.get(g).label) for g in group}
-    matched = list(group)
     if tag == "near-miss":
         survivor = group[rng.integers(len(group))]
-        kept_label = normalise_label(room.get(survivor).label)
-        objects = [o for o in objects if o.id == survivor or
-                   (o.id not in group and normalise_label(o.label) not in group_labels - {kept_label})]
-        matched = []
+        objects = [o for o in objects
+                   if o.id == survivor or normalise_label(o.label) not in group_labels]
     missing = None
     if tag == "partial" and len(group) >= 3 and rng.random() < 0.5:
         missing = group[1 + rng.integers(len(group) - 1)]
@@ -637,7 +654,7 @@ def build_variant_pair(room: Scene, tag: str, ctx: PairContext, rng: np.random.G
         placed = _decoy(objects, group, protect, ring, rng, recipe)
         objects, grid = placed if placed is not None else (None, None)
     elif tag == "partial" and missing is None:
-        objects = _extra_beside(objects, group, ring, ctx, rng)
+        objects = _extra_beside(objects, group, ring, floor_z, ctx, rng)
     if objects is None:
         return None
     donor_room = most_similar_room(room, ctx.rooms)
@@ -649,9 +666,8 @@ def build_variant_pair(room: Scene, tag: str, ctx: PairContext, rng: np.random.G
         objects = [replace(o, label=human_name(o.label, rng)) for o in objects]
     reference, renamed = finish_reference(objects, room.corners, random_rigid_motion(rng), rng,
                                           f"{room.name}:{tag}")
-    matches = {g: (renamed[g] if g in matched and g != missing else None) for g in group}
-    if tag == "near-miss":
-        matches = {}
+    matches = {} if tag == "near-miss" else {g: (renamed[g] if g != missing else None)
+                                             for g in group}
     family = PROCEDURAL if tag == "paper" else HARD
     return _with_ground_truth(name, family, tag, room, reference, tuple(group), matches,
                               recipe, point_truth=True)

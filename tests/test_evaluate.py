@@ -1,0 +1,104 @@
+"""A tiny end-to-end run of the evaluation: pairs, every kind of method, tables, figures."""
+import json
+
+import numpy as np
+import pytest
+
+from core.evaluate import main, run
+from core.evaluation.harness import PairScore
+from core.evaluation.methods import build_methods, validity_accuracy, without_semantics
+from core.field import load_field
+from core.preset import load_preset
+from core.rooms import generate_room
+from core.shapes import ShapeLibrary
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    library = ShapeLibrary.primitives()
+    rooms = [generate_room(kind, np.random.default_rng(i), library, name=f"{kind} {i}")
+             for i, kind in enumerate(("bedroom", "bedroom", "office", "living"))]
+    methods = build_methods(load_preset("untrained"), ["rigid", "graph", "ours"])
+    out = tmp_path_factory.mktemp("results")
+    counts = {"paper": 1, "common": 1, "none": 1, "decoy": 1, "near-miss": 1}
+    written = run(rooms, library, counts, methods, seed=0, out=out, command="test",
+                  rooms_note="4 generated rooms")
+    return out, written, methods
+
+
+def test_writes_table_json_and_figures(results):
+    out, written, methods = results
+    names = {p.name for p in written}
+    assert {"evaluation.md", "evaluation.json", "time_vs_reference_size.png"} <= names
+    assert any(n.startswith("pair_paper") for n in names)
+    for p in written:
+        assert p.is_file() and p.stat().st_size > 0
+        if p.suffix == ".png":
+            assert p.stat().st_size < 300_000
+    md = (out / "evaluation.md").read_text()
+    for m in methods:
+        assert f"| {m.name} |" in md
+    assert "PCP 0.25" in md and "Chamfer acc. 0.15" in md and "Sym. PCP 0.25" in md
+
+
+def test_json_holds_tables_and_pair_records(results):
+    out, _, methods = results
+    data = json.loads((out / "evaluation.json").read_text())
+    assert data["format"] == "scene-analogy.evaluation/1"
+    assert data["config"]["pairs_built"] == {"paper": 1, "common": 1, "none": 1, "decoy": 1,
+                                             "near-miss": 1}
+    assert len(data["pairs"]) == 5 * len(methods)
+    proc = data["tables"]["procedural"]
+    assert [r["method"] for r in proc] == [m.name for m in methods]
+    for row in proc:
+        for v in (*row["pcp"].values(), *row["chamfer_accuracy"].values()):
+            assert 0.0 <= v <= 1.0
+        assert row["median_time_s"] > 0
+    # group-level pairs have no point ground truth: PCP is not defined there
+    assert all(v is None for r in data["tables"]["group"] for v in r["pcp"].values())
+    # the unmappable pairs are scored by status alone
+    for rec in data["pairs"]:
+        if not rec["mappable"]:
+            assert rec["pcp"] is None and rec["bi_pcp"] is None
+            assert rec["chamfer_accuracy"]["0.15"] == (1.0 if rec["status"] == "unmappable" else 0.0)
+
+
+def test_without_semantics_zeroes_only_the_semantic_table():
+    w = load_field(load_preset("untrained").field_path)
+    z = without_semantics(w)
+    assert not np.any(z.arrays["sem.table"]) and np.any(w.arrays["sem.table"])
+    assert all(np.array_equal(z.arrays[k], w.arrays[k]) for k in w.arrays if k != "sem.table")
+
+
+def test_cli_rejects_an_unknown_method(capsys):
+    assert main(["--methods", "rigid,nonsense", "--out", "/nonexistent/x"]) == 2
+    assert "unknown method 'nonsense'" in capsys.readouterr().err
+
+
+def _score(mappable, cost, ca):
+    return PairScore("m", "p", "procedural", "paper", mappable, "mapped", cost, 0.1, 5, None,
+                     None, None, None, {0.15: ca, 0.2: ca}, {}, None)
+
+
+def test_validity_accuracy_drops_maps_at_the_threshold():
+    scores = [_score(True, 0.2, 1.0), _score(True, 0.4, 1.0), _score(True, 0.3, 0.0),
+              _score(False, 0.6, 0.0), _score(False, None, 1.0)]
+    # rho 0.5: three mappable kept (2 right), the unmappable pair with a 0.6 map rejected
+    assert validity_accuracy(scores, 0.5) == pytest.approx(4 / 5)
+    # rho 0.25: only the 0.2 map is kept
+    assert validity_accuracy(scores, 0.25) == pytest.approx(3 / 5)
+    # rho 1.0: the unmappable pair's 0.6 map now counts as a false positive
+    assert validity_accuracy(scores, 1.0) == pytest.approx(3 / 5)
+
+
+@pytest.mark.slow
+def test_cli_quick_run_writes_results(tmp_path):
+    cache = tmp_path / "cache"
+    cache.mkdir()            # an empty cache: procedural test rooms with primitive shapes
+    out = tmp_path / "results"
+    assert main(["--quick", "--methods", "rigid,graph", "--cache", str(cache),
+                 "--out", str(out)]) == 0
+    data = json.loads((out / "evaluation.json").read_text())
+    assert [r["method"] for r in data["tables"]["procedural"]] == \
+        ["Scene graph matching", "Rigid label matcher"]
+    assert (out / "evaluation.md").is_file() and (out / "figures").is_dir()
