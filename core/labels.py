@@ -220,8 +220,8 @@ def _singular(word: str) -> str:
     if word in _KNOWN_WORDS or len(word) < 3 or not word.endswith("s"):
         return word
     candidates = [word[:-1]]                          # chairs
-    if word.endswith("es"):
-        candidates.append(word[:-2])                  # benches, boxes
+    if word.endswith(("ses", "xes", "zes", "ches", "shes")):
+        candidates.append(word[:-2])                  # benches, boxes (not "panes" -> "pan")
     if word.endswith("ies"):
         candidates.append(word[:-3] + "y")            # vanities
     if word.endswith("ves"):

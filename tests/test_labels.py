@@ -188,3 +188,9 @@ def test_labels_json_round_trips_through_json():
     assert data["vocabulary"] == list(VOCABULARY)
     assert data["synonyms"] == dict(SYNONYMS)
     assert data["synonyms"]["couch"] == "sofa"
+
+
+def test_es_plural_only_after_sibilants():
+    assert normalise_label("benches") == "bench"
+    assert normalise_label("boxes") == "box"
+    assert normalise_label("Double window 3 panes") == "window"

@@ -3,8 +3,9 @@
     python tools/bundle_model.py [--weights cache/train/field.npz] [--cache cache]
 
 Copies the exported field (plain .npz, checked by ``core.field.load_field``) to
-``presets/field_trained.npz``, points ``presets/default.json`` at it, and
-writes ``presets/ATTRIBUTION.md`` listing every CC-BY model of the shape
+``presets/field_trained.npz``, calibrates the validity threshold rho_valid on
+validation pairs (never the held-out test rooms), points
+``presets/default.json`` at both, and writes ``presets/ATTRIBUTION.md`` listing every CC-BY model of the shape
 library the training data was built from (creator, catalog, licence). Prints
 the training record for the model card.
 """
@@ -15,7 +16,13 @@ import json
 import shutil
 from pathlib import Path
 
-from core.field import load_field
+from dataclasses import replace
+
+from core.datasets import load_rooms
+from core.evaluate import CALIBRATION_COUNTS
+from core.evaluation.methods import calibrate_validity
+from core.evaluation.pairs import LibraryReshape, build_pairs
+from core.field import DescriptorField, load_field
 from core.preset import PRESET_DIR, load_preset
 from core.shapes import ShapeLibrary
 
@@ -35,24 +42,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", default="cache/train/field.npz")
     parser.add_argument("--cache", default="cache")
-    parser.add_argument("--rho-valid", type=float, required=True,
-                        help="validity threshold chosen on the validation pairs")
+    parser.add_argument("--seed", type=int, default=1, help="seed of the validation pairs")
     args = parser.parse_args()
     weights = load_field(args.weights)
     if not weights.meta.get("trained"):
         raise SystemExit(f"{args.weights}: not a trained field")
+    library = ShapeLibrary.load(Path(args.cache))
+    pairs = build_pairs(load_rooms("val", Path(args.cache)), LibraryReshape(library),
+                        CALIBRATION_COUNTS, args.seed)
+    rho = calibrate_validity(replace(load_preset("untrained"), trained=True), DescriptorField(weights), pairs)
     target = PRESET_DIR / "field_trained.npz"
     shutil.copyfile(args.weights, target)
     base = json.loads((PRESET_DIR / "untrained.json").read_text())
     base.update({"name": "default", "field_file": target.name, "trained": True,
-                 "rho_valid": args.rho_valid,
+                 "rho_valid": round(float(rho), 4),
                  "description": "Descriptor field trained by core.train on procedural + AI2-THOR rooms "
                                 "(see MODEL_CARD.md)."})
     (PRESET_DIR / "default.json").write_text(json.dumps(base, indent=1) + "\n")
-    rows = ShapeLibrary.load(Path(args.cache)).attributions()
+    rows = library.attributions()
     (PRESET_DIR / "ATTRIBUTION.md").write_text(attribution_markdown(rows))
     load_preset("default")
-    print(json.dumps({"weights": str(target), "bytes": target.stat().st_size,
+    print(json.dumps({"weights": str(target), "bytes": target.stat().st_size, "rho_valid": rho,
+                      "calibration_pairs": len(pairs),
                       "attributions": len(rows), "meta": weights.meta}, indent=1))
 
 
