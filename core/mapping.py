@@ -24,6 +24,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from .keypoints import KeypointScene
+from .labels import class_index
 from .preset import Preset
 from .scenemap import SceneMap, tps_fittable
 
@@ -93,6 +94,69 @@ class InterpolatedField:
         proj = ef / np.maximum(c, 1e-9)[:, None]
         grad = -np.einsum("mk,mkc->mc", proj, dw) / wsum
         return c.astype(np.float64), grad
+
+
+@dataclass(frozen=True)
+class SurfaceTerm:
+    """Distance from a mapped RoI point to the nearest reference keypoint of its own class.
+
+    An optional geometric term beside the descriptor cost (weight ``beta`` per
+    metre, capped at ``cap``): it pins the map onto same-label surfaces where the
+    descriptors alone leave it a few centimetres loose. Not in the paper; the
+    preset's ``surface_weight`` = 0 turns it off.
+    """
+
+    trees: dict[int, cKDTree]
+    points: dict[int, np.ndarray]
+    beta: float
+    cap: float
+
+    @classmethod
+    def of(cls, reference: KeypointScene, beta: float, cap: float) -> "SurfaceTerm":
+        pts = {int(c): reference.points[(reference.classes == c) & reference.object_mask]
+               for c in np.unique(reference.classes[reference.object_mask])}
+        return cls({c: cKDTree(p) for c, p in pts.items()}, pts, beta, cap)
+
+    def cost_and_gradient(self, y: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cost = np.full(len(y), self.beta * self.cap)
+        grad = np.zeros_like(y)
+        for c, tree in self.trees.items():
+            sel = np.flatnonzero(classes == c)
+            if len(sel) == 0:
+                continue
+            d, j = tree.query(y[sel], distance_upper_bound=self.cap)
+            near = np.isfinite(d)
+            rows = sel[near]
+            cost[rows] = self.beta * d[near]
+            diff = y[rows] - self.points[c][j[near]]
+            grad[rows] = self.beta * diff / np.maximum(d[near], 1e-9)[:, None]
+        return cost, grad
+
+
+@dataclass(frozen=True)
+class MapCost:
+    """The per-point cost the map minimises: Eq. 5/6's descriptor distance (+ surface term)."""
+
+    field: InterpolatedField
+    features: np.ndarray            # (N, D) D_tgt at the RoI points
+    classes: np.ndarray             # (N,) class of each RoI point
+    surface: SurfaceTerm | None = None
+
+    def nearest(self, y: np.ndarray) -> np.ndarray:
+        return self.field.nearest(y.reshape(-1, 3))
+
+    def per_point(self, y: np.ndarray, idx: np.ndarray | None = None, with_gradient: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Cost (C, N) and gradient (C, N, 3) for warped RoI points y (C, N, 3)."""
+        c, n = y.shape[:2]
+        flat = y.reshape(-1, 3)
+        cost, grad = self.field.cost_and_gradient(flat, np.tile(self.features, (c, 1)),
+                                                  with_gradient=with_gradient, idx=idx)
+        if self.surface is not None:
+            s_cost, s_grad = self.surface.cost_and_gradient(flat, np.tile(self.classes, c))
+            cost = cost + s_cost
+            grad = None if grad is None else grad + s_grad
+        return cost.reshape(c, n), None if grad is None else grad.reshape(c, n, 3)
 
 
 # ----------------------------------------------------------------------------------------
@@ -195,14 +259,10 @@ def affine_pool(target: KeypointScene, roi: list[int], reference: KeypointScene,
     return Candidates(yaw, sigma, mirror, b, np.zeros(len(rows)))
 
 
-def coarse_costs(cands: Candidates, roi_points: np.ndarray, roi_features: np.ndarray,
-                 ref_field: InterpolatedField) -> np.ndarray:
+def coarse_costs(cands: Candidates, roi_points: np.ndarray, cost: MapCost) -> np.ndarray:
     """Eq. 5 for every candidate (mean instead of sum, so costs compare across RoI sizes)."""
-    warped = cands.warp(roi_points)                       # (C, N, 3)
-    c, n = warped.shape[:2]
-    costs, _ = ref_field.cost_and_gradient(warped.reshape(-1, 3),
-                                           np.tile(roi_features, (c, 1)), with_gradient=False)
-    return costs.reshape(c, n).mean(axis=1)
+    per_point, _ = cost.per_point(cands.warp(roi_points), with_gradient=False)
+    return per_point.mean(axis=1)
 
 
 def merge_duplicates(cands: Candidates, roi_points: np.ndarray, distance: float) -> Candidates:
@@ -271,20 +331,16 @@ class Adam:
 NEIGHBOUR_REFRESH = 4   # optimisation steps between kNN searches (points move mm per step)
 
 
-def _masked_mean_cost(ref_field: InterpolatedField, y: np.ndarray, feats: np.ndarray,
-                      weight: np.ndarray, idx: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
+                      idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean cost per candidate and its gradient per point, y: (C, N, 3)."""
-    c, n = y.shape[:2]
-    cost, grad = ref_field.cost_and_gradient(y.reshape(-1, 3), np.tile(feats, (c, 1)), idx=idx)
-    cost, grad = cost.reshape(c, n), grad.reshape(c, n, 3)
+    cost, grad = cost_fn.per_point(y, idx)
     norm = weight.sum(axis=1, keepdims=True)
     return (cost * weight).sum(axis=1) / norm[:, 0], grad * (weight / norm)[:, :, None]
 
 
-def refine_affine(cands: Candidates, roi_points: np.ndarray, roi_features: np.ndarray,
-                  weight: np.ndarray, ref_field: InterpolatedField, preset: Preset,
-                  check: CheckFn) -> Candidates:
+def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
+                  cost_fn: MapCost, preset: Preset, check: CheckFn) -> Candidates:
     """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam."""
     yaw, sigma, b = cands.yaw.copy(), cands.sigma.copy(), cands.b.copy()
     opt_yaw = Adam.like(yaw, preset.refine_lr_yaw)
@@ -301,8 +357,8 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, roi_features: np.nd
         A = R * (sigma * m)[:, None, :]
         y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
         if step % NEIGHBOUR_REFRESH == 0:
-            idx = ref_field.nearest(y.reshape(-1, 3))
-        _, g = _masked_mean_cost(ref_field, y, roi_features, weight, idx)
+            idx = cost_fn.nearest(y)
+        _, g = _masked_mean_cost(cost_fn, y, weight, idx)
         dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
         dR = np.zeros_like(R)                                    # dR/dyaw
         dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
@@ -313,13 +369,12 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, roi_features: np.nd
         sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
         b = opt_b.step(b, g.sum(axis=1))
     out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy())
-    out.cost, _ = _masked_mean_cost(ref_field, out.warp(roi_points), roi_features, weight)
+    out.cost, _ = _masked_mean_cost(cost_fn, out.warp(roi_points), weight)
     return out
 
 
-def optimise_displacements(base: np.ndarray, roi_features: np.ndarray, weight: np.ndarray,
-                           ref_field: InterpolatedField, preset: Preset,
-                           check: CheckFn) -> np.ndarray:
+def optimise_displacements(base: np.ndarray, weight: np.ndarray, cost_fn: MapCost,
+                           preset: Preset, check: CheckFn) -> np.ndarray:
     """Free per-point displacements delta minimising Eq. 6 (supplement A.3), (C, N, 3)."""
     delta = np.zeros_like(base)
     opt = Adam.like(delta, preset.local_lr)
@@ -329,8 +384,8 @@ def optimise_displacements(base: np.ndarray, roi_features: np.ndarray, weight: n
             check()
         y = base + delta
         if step % NEIGHBOUR_REFRESH == 0:
-            idx = ref_field.nearest(y.reshape(-1, 3))
-        _, g = _masked_mean_cost(ref_field, y, roi_features, weight, idx)
+            idx = cost_fn.nearest(y)
+        _, g = _masked_mean_cost(cost_fn, y, weight, idx)
         # per-point steps: the mean's 1/N factor would only rescale Adam's moments
         delta = opt.step(delta, g)
         norm = np.linalg.norm(delta, axis=2, keepdims=True)
@@ -353,6 +408,12 @@ class MapProblem:
     roi_owner: np.ndarray          # (N,) position in ``roi`` of each point's object
     roi_features: np.ndarray       # (N, D) D_tgt(P_RoI)
     ref_field: InterpolatedField
+
+    def cost(self, preset: Preset) -> MapCost:
+        classes = np.array([class_index(self.target.labels[self.roi[k]]) for k in self.roi_owner])
+        surface = (SurfaceTerm.of(self.reference, preset.surface_weight, preset.surface_cap)
+                   if preset.surface_weight > 0 else None)
+        return MapCost(self.ref_field, self.roi_features, classes, surface)
 
 
 def _roi_centroids(problem: MapProblem) -> np.ndarray:
@@ -384,7 +445,8 @@ def align_to_matches(cands: Candidates, c: int, src: np.ndarray, dst: np.ndarray
     cands.b[c, :2] = v.mean(axis=0) - r @ u.mean(axis=0)
 
 
-def reseat_on_matches(problem: MapProblem, cands: Candidates, preset: Preset) -> Candidates:
+def reseat_on_matches(problem: MapProblem, cands: Candidates, cost_fn: MapCost,
+                      preset: Preset) -> Candidates:
     """Align every candidate to its matched centroids, then re-cost and merge duplicates."""
     centroids = _roi_centroids(problem)
     As = cands.A()
@@ -395,7 +457,7 @@ def reseat_on_matches(problem: MapProblem, cands: Candidates, preset: Preset) ->
         if len(pairs) >= 2:
             align_to_matches(cands, c, centroids[[k for k, _ in pairs]],
                              problem.reference.centroids[[j for _, j in pairs]])
-    cands.cost = coarse_costs(cands, problem.roi_points, problem.roi_features, problem.ref_field)
+    cands.cost = coarse_costs(cands, problem.roi_points, cost_fn)
     return merge_duplicates(cands, problem.roi_points, preset.duplicate_distance)
 
 
@@ -432,7 +494,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
     if len(pool.cost) == 0:
         timing["affine"] = clock() - t0
         return []
-    pool.cost = coarse_costs(pool, problem.roi_points, problem.roi_features, problem.ref_field)
+    cost_fn = problem.cost(preset)
+    pool.cost = coarse_costs(pool, problem.roi_points, cost_fn)
     keep = np.argsort(pool.cost, kind="stable")[:preset.k_coarse]
     keep = keep[pool.cost[keep] < preset.coarse_max_cost]
     if len(keep) == 0:
@@ -440,27 +503,25 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
         return []
     cands = merge_duplicates(pool.take(keep), problem.roi_points, preset.duplicate_distance)
     if preset.align_matched_centroids:
-        cands = reseat_on_matches(problem, cands, preset)
+        cands = reseat_on_matches(problem, cands, cost_fn, preset)
     cands, weight = _select_for_refinement(problem, cands, preset)
     timing["affine"] = clock() - t0
     check()
     progress(0.45, "refining affine maps")
 
     t0 = clock()
-    cands = refine_affine(cands, problem.roi_points, problem.roi_features, weight,
-                          problem.ref_field, preset, check)
+    cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check)
     timing["refine"] = clock() - t0
     progress(0.7, "local displacements")
 
     t0 = clock()
     cands, weight = _best_distinct(cands, weight, problem.roi_points, top_k, preset)
     base = cands.warp(problem.roi_points)
-    delta = (optimise_displacements(base, problem.roi_features, weight, problem.ref_field,
-                                    preset, check)
+    delta = (optimise_displacements(base, weight, cost_fn, preset, check)
              if preset.local_steps > 0 else np.zeros_like(base))
     As = cands.A()
-    maps = [_final_map(problem, As[c], cands.b[c], delta[c], weight[c], cands.cost[c], preset)
-            for c in range(len(cands.cost))]
+    maps = [_final_map(problem, cost_fn, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
+                       preset) for c in range(len(cands.cost))]
     timing["local"] = clock() - t0
     return distinct_valid(maps, top_k, preset)
 
@@ -483,8 +544,8 @@ def _best_distinct(cands: Candidates, weight: np.ndarray, roi_points: np.ndarray
     return cands.take(sel), weight[sel]
 
 
-def _final_map(problem: MapProblem, A: np.ndarray, b: np.ndarray, delta: np.ndarray,
-               weight: np.ndarray, affine_cost: float, preset: Preset) -> SceneMap:
+def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarray,
+               delta: np.ndarray, weight: np.ndarray, affine_cost: float, preset: Preset) -> SceneMap:
     """Fit the TPS to the inliers' displacements; keep it only if it lowers the cost."""
     inlier = weight > 0
     affine_only = SceneMap(A=A, b=b, control_points=np.zeros((0, 3)),
@@ -493,9 +554,8 @@ def _final_map(problem: MapProblem, A: np.ndarray, b: np.ndarray, delta: np.ndar
     if np.any(delta[inlier]) and tps_fittable(problem.roi_points[inlier]):
         local = SceneMap(A=A, b=b, control_points=problem.roi_points[inlier],
                          displacements=delta[inlier], smoothing=preset.tps_smoothing)
-        y = local.apply(problem.roi_points)
-        cost, _ = problem.ref_field.cost_and_gradient(y, problem.roi_features, with_gradient=False)
-        candidates.append((float(np.sum(cost * weight) / np.sum(weight)), local))
+        cost, _ = cost_fn.per_point(local.apply(problem.roi_points)[None], with_gradient=False)
+        candidates.append((float(np.sum(cost[0] * weight) / np.sum(weight)), local))
     cost, chosen = min(candidates, key=lambda cm: cm[0])
     mapped = chosen.apply(problem.roi_points)
     match = _matches(problem, A, b, preset.outlier_distance)

@@ -46,6 +46,8 @@ class Preset:
     local_lr: float = 0.01
     local_max_displacement: float = 0.5
     tps_smoothing: float = 0.5          # lambda of Eq. A.2
+    surface_weight: float = 2.0         # geometric term per metre (mapping.SurfaceTerm); 0 = off
+    surface_cap: float = 1.0            # metres
     rho_valid: float = 1.0              # validity threshold on the final cost
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
     trained: bool = False

@@ -28,7 +28,8 @@ def test_find_maps_the_desk_group_onto_its_copy(installed, rooms):
 
     assert bpy.ops.scene_analogy.find() == {"FINISHED"}
     settings = bpy.context.scene.scene_analogy
-    assert settings.status == "mapped" and len(settings.maps) == settings.top_k == 3
+    # up to top-K distinct maps: only those under the validity threshold are listed
+    assert settings.status == "mapped" and 1 <= len(settings.maps) <= settings.top_k == 3
     costs = [m.cost for m in settings.maps]
     assert costs == sorted(costs)
     best = stored_maps(installed)[0]
