@@ -164,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         library = ShapeLibrary.load(cache_dir) if cache_dir else ShapeLibrary.primitives()
         calibration = build_pairs(load_rooms("val", cache_dir), LibraryReshape(library),
                                   QUICK_CALIBRATION if args.quick else CALIBRATION_COUNTS,
-                                  args.seed + 1) if "handcrafted" in keys else []
+                                  args.seed + 1) if {"handcrafted", "untrained"} & set(keys) else []
         methods = build_methods(preset, keys, calibration)
         rooms = load_rooms("test", cache_dir)
         out = Path(args.out)

@@ -80,8 +80,9 @@ def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
                   calibration: Sequence[ScenePair] = ()) -> list[NamedMethod]:
     """The requested rows, in table order (baselines first, ours last).
 
-    With ``calibration`` pairs the hand-crafted field's rho_valid is calibrated
-    on them; without, it keeps the preset's.
+    With ``calibration`` pairs the rho_valid of the fields that have no threshold
+    of their own (hand-crafted, untrained) is calibrated on them, as the bundled
+    preset's was; without, they keep the preset's.
     """
     untrained = load_preset("untrained")
     same_as_untrained = preset.field_file == untrained.field_file
@@ -101,8 +102,12 @@ def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
                                     f"label-wise distance histograms, our map estimation "
                                     f"(preset '{preset.name}', rho_valid {rho:.3f}: {how})"))
         elif key == "untrained" and not same_as_untrained:
-            rows.append(NamedMethod("Ours, untrained field", Estimator(untrained),
-                                    "preset 'untrained': a seeded random network"))
+            field = DescriptorField(load_field(untrained.field_path))
+            rho = calibrate_validity(untrained, field, calibration) if calibration else untrained.rho_valid
+            how = f"calibrated on {len(calibration)} validation pairs" if calibration else "preset's"
+            rows.append(NamedMethod("Ours, untrained field",
+                                    Estimator(replace(untrained, rho_valid=rho), field=field),
+                                    f"preset 'untrained': a seeded random network (rho_valid {rho:.3f}: {how})"))
         elif key == "no-semantic":
             field = DescriptorField(without_semantics(load_field(preset.field_path)))
             rows.append(NamedMethod("Ours w/o semantic embedding", Estimator(preset, field=field),
