@@ -79,7 +79,7 @@ def _gather(scene: Scene, queries: np.ndarray, cfg: FieldConfig) -> Neighbourhoo
     return gather_neighbourhoods(kp, queries, cfg.radius, cfg.max_tokens)
 
 
-def _stack(nbs: list) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _stack(nbs: list, device: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     k = max(nb.distance.shape[1] for nb in nbs)
 
     def pad(a: np.ndarray, value) -> np.ndarray:
@@ -88,11 +88,11 @@ def _stack(nbs: list) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     merged = Neighbourhoods(np.concatenate([pad(nb.distance, 0.0) for nb in nbs]),
                             np.concatenate([pad(nb.classes, 0) for nb in nbs]),
                             np.concatenate([pad(nb.mask, False) for nb in nbs]))
-    return neighbourhood_tensors(merged.rows(np.arange(len(merged.mask))))
+    return neighbourhood_tensors(merged.rows(np.arange(len(merged.mask))), device)
 
 
 def make_batch(triplets: list[Triplet], cfg: FieldConfig, queries: int,
-               rng: np.random.Generator) -> Batch:
+               rng: np.random.Generator, device: str = "cpu") -> Batch:
     """Neighbourhoods of ``queries`` sampled query pairs per triplet."""
     a, p, n, group, where = [], [], [], [], []
     for k, t in enumerate(triplets):
@@ -102,8 +102,9 @@ def make_batch(triplets: list[Triplet], cfg: FieldConfig, queries: int,
         n.append(_gather(t.negative, t.queries_pos[pick], cfg))
         group.append(np.full(len(pick), k))
         where.append(t.queries_pos[pick])
-    return Batch(_stack(a), _stack(p), _stack(n), torch.from_numpy(np.concatenate(group)),
-                 torch.from_numpy(np.concatenate(where)).float())
+    return Batch(_stack(a, device), _stack(p, device), _stack(n, device),
+                 torch.from_numpy(np.concatenate(group)).to(device),
+                 torch.from_numpy(np.concatenate(where)).float().to(device))
 
 
 def info_nce(model: nn.Module, batch: Batch, tau: float, scene_negatives: float = 0.0
@@ -127,7 +128,8 @@ def info_nce(model: nn.Module, batch: Batch, tau: float, scene_negatives: float 
         allowed = (batch.group[:, None] == batch.group[None, :]) & far
         columns.append(sims.masked_fill(~allowed, float("-inf")))
     logits = torch.cat(columns, dim=1) / tau
-    loss = nn.functional.cross_entropy(logits, torch.zeros(len(logits), dtype=torch.long))
+    loss = nn.functional.cross_entropy(logits, torch.zeros(len(logits), dtype=torch.long,
+                                                           device=logits.device))
     accuracy = (pos[:, 0] > neg[:, 0]).float().mean()
     return loss, accuracy
 
@@ -164,6 +166,9 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
     if distributed:
         dist.init_process_group("gloo" if device == "cpu" else "nccl")
         rank = dist.get_rank()
+        if device == "cuda":                      # one GPU per process
+            device = f"cuda:{os.environ.get('LOCAL_RANK', '0')}"
+            torch.cuda.set_device(device)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng([cfg.seed, rank])
     cache_dir = cache_dir or default_cache_dir()
@@ -189,7 +194,7 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         log(f"resumed from step {start_step}")
     val_rng = np.random.default_rng(cfg.seed + 12345)
     val_batches = [make_batch(_triplets(val_rooms, shapes, cfg.batch_triplets, val_rng), net,
-                              cfg.queries_per_triplet, val_rng)
+                              cfg.queries_per_triplet, val_rng, device)
                    for _ in range(max(1, cfg.val_triplets // cfg.batch_triplets))]
     started = time.time()
     elapsed_before = history[-1]["wall_s"] if history else 0.0
@@ -199,7 +204,7 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         for group in opt.param_groups:
             group["lr"] = lr
         batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng), net,
-                           cfg.queries_per_triplet, rng)
+                           cfg.queries_per_triplet, rng, device)
         loss, acc = info_nce(model, batch, cfg.tau, cfg.scene_negatives)
         opt.zero_grad()
         loss.backward()
