@@ -5,14 +5,18 @@
    keypoints (``InterpolatedField``), which makes the cost differentiable in
    closed form: no autograd, numpy only.
 2. Affine pool: every same-label (RoI object, reference object) pair x N_rot
-   yaws x {no mirror, mirror}, translation centroid to centroid (supp. A.2).
+   yaws x {no mirror, mirror}, translation centroid to centroid (supp. A.2);
+   the yaws are offset so that the pair's principal axes align.
 3. Coarse cost Eq. 5 (mean over RoI points of |D_tgt(p) - D_ref(Ap + b)|),
-   keep K_coarse, merge duplicates, outlier objects by Hungarian matching of
-   warped centroids (threshold 2 m).
+   keep K_coarse, merge duplicates, re-seat each candidate on its
+   Hungarian-matched centroids, outlier objects by that matching (2 m).
 4. Refine yaw, translation and per-axis scale with Adam.
 5. Local displacements: free per-point offsets with Adam on Eq. 6, then the
    thin-plate spline of Eq. 4 fitted with smoothing lambda (``SceneMap``).
 6. Top-K distinct maps under rho_valid, else "unmappable".
+
+Beyond the paper, the cost may carry a surface term (``SurfaceTerm``: distance
+to the nearest same-label reference keypoint), which the presets switch on.
 """
 from __future__ import annotations
 
