@@ -231,7 +231,6 @@ def media_group(rng: np.random.Generator) -> Group:
     front = -gap - sd - view                                     # y of the sofa's front edge
     fx = _u(rng, -0.2, 0.2)
     items.append(Item("sofa", (fw, fd, fh), (fx, front - fd / 2), np.pi))
-    sofa = len(items) - 1
     cw, cd, ch = min(_u(rng, 0.8, 1.3), fw - 0.2), _u(rng, 0.45, 0.7), _u(rng, 0.35, 0.48)
     cy = front + _u(rng, 0.35, 0.5) + cd / 2
     items.append(Item("coffee table", (cw, cd, ch), (fx, cy)))
