@@ -31,9 +31,9 @@ from scipy.spatial.distance import cdist
 
 from .errors import BadInput
 from .sampling import derive_corners
-from .scene import Scene, point_array
+from .scene import Scene, floor_height, point_array
 from .scenemap import SceneMap
-from .transfer import floor_height, reflection, umeyama
+from .transfer import reflection, umeyama
 
 PATH_FORMAT = "scene-analogy.path/1"
 MODES = ("direct", "planned")

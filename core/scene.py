@@ -70,6 +70,14 @@ class Scene:
         return np.concatenate([o.points for o in self.objects], axis=0)
 
 
+def floor_height(scene: Scene) -> float:
+    """The floor: the lowest corner when corners are known, else the lowest object point."""
+    if scene.corners is not None and len(scene.corners):
+        return float(np.min(scene.corners[:, 2]))
+    pts = scene.all_points()
+    return float(pts[:, 2].min()) if len(pts) else 0.0
+
+
 # ----------------------------------------------------------------------------------------
 # validation helpers
 # ----------------------------------------------------------------------------------------

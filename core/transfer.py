@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, cKDTree
 
 from .errors import BadInput
-from .scene import Scene, SceneObject, matrix_array, point_array
+from .scene import Scene, SceneObject, floor_height, matrix_array, point_array
 from .scenemap import SceneMap
 
 PLACEMENT_FORMAT = "scene-analogy.placement/1"
@@ -130,14 +130,6 @@ class SurfaceIndex:
     ids: tuple[str, ...]
     floor_z: float
     spacing: float             # median nearest-neighbour distance of the surface points
-
-
-def floor_height(scene: Scene) -> float:
-    """The floor: the lowest corner when corners are known, else the lowest object point."""
-    if scene.corners is not None and len(scene.corners):
-        return float(np.min(scene.corners[:, 2]))
-    pts = scene.all_points()
-    return float(pts[:, 2].min()) if len(pts) else 0.0
 
 
 def point_spacing(points: np.ndarray) -> float:

@@ -27,9 +27,9 @@ from mathutils import Matrix, Vector
 from mathutils.bvhtree import BVHTree
 
 from ..core.paths import Agent, AgentPath, Region, TransferredPath, path_headings, transfer_path
-from ..core.scene import Scene
+from ..core.scene import Scene, floor_height
 from ..core.scenemap import SceneMap
-from ..core.transfer import Placement, Prop, floor_height, place_objects, rotation_z
+from ..core.transfer import Placement, Prop, place_objects, rotation_z
 from .export import RESULT_TAG
 from .keyframes import SampledPath, animate_transform
 from .rooms import Room, results_collection

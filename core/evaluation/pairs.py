@@ -51,7 +51,7 @@ from scipy.spatial.distance import cdist
 
 from ..labels import normalise_label
 from ..sampling import derive_corners, farthest_point_sampling
-from ..scene import Scene, SceneObject
+from ..scene import Scene, SceneObject, floor_height
 from ..shapes import (POINTS_PER_OBJECT, ShapeLibrary, box_size, place_shape, to_canonical,
                       to_world)
 
@@ -170,12 +170,6 @@ def planar_motion(yaw: float, translation: np.ndarray, mirror: bool = False,
     p = np.zeros(3) if pivot is None else np.asarray(pivot, float)
     T[:3, 3] = p - T[:3, :3] @ p + np.asarray(translation, float)
     return T
-
-
-def floor_height(scene: Scene) -> float:
-    if scene.corners is not None and len(scene.corners):
-        return float(np.min(scene.corners[:, 2]))
-    return float(scene.all_points()[:, 2].min())
 
 
 def floor_ring(scene: Scene) -> np.ndarray:
