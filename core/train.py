@@ -5,7 +5,8 @@ Each step draws scene triplets (S, S+, S-) from the training rooms
 same locations in S-. The InfoNCE loss with temperature tau (Eq. 2)
     L = -log exp(D(q;S).D(q+;S+)/tau) / sum_{S~ in {S+, S-}} exp(D(q;S).D(q+;S~)/tau)
 pulls the field to agree on positive pairs and disagree on the perturbed
-negatives. Adam (lr 1e-4), a fixed seed, checkpoints with resume, validation on
+negatives; ``--context-negatives`` adds the context triplets of ``triplets.py``
+and ``--init`` fine-tunes a field from its weight file. Adam (lr 1e-4), a fixed seed, checkpoints with resume, validation on
 held-out rooms, and export of the weights to the plain array format of
 ``field.py``. Multi-process training through torch.distributed (DDP, gloo on
 CPU): ``torchrun --nproc_per_node 2 -m core.train ...``. Imports torch.
@@ -28,7 +29,7 @@ from torch import nn
 
 from .datasets import SplitSizes, default_cache_dir, load_rooms
 from .field import FieldConfig, Neighbourhoods, gather_neighbourhoods, load_field, save_field
-from .field_torch import TorchDescriptorField, export_weights, neighbourhood_tensors
+from .field_torch import TorchDescriptorField, export_weights, load_weights, neighbourhood_tensors
 from .keypoints import build_keypoint_scene
 from .labels import NUM_CLASSES
 from .preset import load_preset
@@ -50,6 +51,8 @@ class TrainConfig:
     lr_drop_at: float = 0.4           # lr x 0.2 at 40 % (reference code)
     tau: float = 0.2
     scene_negatives: float = 0.3      # metres; 0 = the paper's single S- negative only
+    context_negatives: float = 0.0    # share of context triplets (triplets.py); 0 = the paper's only
+    init: str = ""                    # field file the run starts from (fine-tuning); "" = seeded init
     dropout: float = 0.0             # reference code 0.1; off: abundant synthetic data, and 30 % faster on CPU
     seed: int = 0
     validate_every: int = 500
@@ -135,8 +138,9 @@ def info_nce(model: nn.Module, batch: Batch, tau: float, scene_negatives: float 
 
 
 def _triplets(rooms: list[Scene], shapes: ShapeLibrary, count: int,
-              rng: np.random.Generator) -> list[Triplet]:
-    return [make_triplet(rooms[int(rng.integers(len(rooms)))], shapes, rng) for _ in range(count)]
+              rng: np.random.Generator, context_share: float = 0.0) -> list[Triplet]:
+    return [make_triplet(rooms[int(rng.integers(len(rooms)))], shapes, rng,
+                         context_share=context_share) for _ in range(count)]
 
 
 def validate(model: nn.Module, val: list[Batch], tau: float) -> dict[str, float]:
@@ -175,7 +179,8 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
     shapes = ShapeLibrary.load(cache_dir)            # primitives where the cache has no catalogs
     train_rooms = load_rooms("train", cache_dir, sizes=sizes)
     val_rooms = load_rooms("val", cache_dir, sizes=sizes)
-    model = TorchDescriptorField(net, dropout=cfg.dropout).to(device)
+    model = (load_weights(load_field(cfg.init), dropout=cfg.dropout) if cfg.init
+             else TorchDescriptorField(net, dropout=cfg.dropout)).to(device)
     core_model: nn.Module = model
     if distributed:
         model = nn.parallel.DistributedDataParallel(model)
@@ -203,7 +208,8 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         lr = cfg.lr * (0.2 if step >= cfg.lr_drop_at * cfg.iterations else 1.0)
         for group in opt.param_groups:
             group["lr"] = lr
-        batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng), net,
+        batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng,
+                                     cfg.context_negatives), net,
                            cfg.queries_per_triplet, rng, device)
         loss, acc = info_nce(model, batch, cfg.tau, cfg.scene_negatives)
         opt.zero_grad()
@@ -253,6 +259,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--lr", type=float, default=TrainConfig.lr)
     parser.add_argument("--scene-negatives", type=float, default=TrainConfig.scene_negatives,
                         help="metres; other queries of the triplet farther than this are negatives too (0: off)")
+    parser.add_argument("--context-negatives", type=float, default=TrainConfig.context_negatives,
+                        help="share of triplets whose negative keeps the queried object and changes "
+                             "its surroundings (0: the paper's negatives only)")
+    parser.add_argument("--init", default="",
+                        help="start from this field .npz (fine-tuning) instead of a seeded network")
     parser.add_argument("--seed", type=int, default=TrainConfig.seed)
     parser.add_argument("--validate-every", type=int, default=TrainConfig.validate_every)
     parser.add_argument("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
@@ -271,11 +282,14 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--device cuda: no CUDA device is available")
     if args.threads:
         torch.set_num_threads(args.threads)
-    base = load_field(load_preset("untrained").field_path).config
+    if args.init and args.network:
+        parser.error("--init takes the network size from the field file; drop --network")
+    base = load_field(args.init or load_preset("untrained").field_path).config
     net = dataclasses.replace(base, num_classes=NUM_CLASSES, **json.loads(args.network or "{}"))
     cfg = TrainConfig(iterations=args.iterations, batch_triplets=args.batch_triplets,
                       queries_per_triplet=args.queries, lr=args.lr, seed=args.seed,
                       scene_negatives=args.scene_negatives,
+                      context_negatives=args.context_negatives, init=args.init,
                       validate_every=args.validate_every, checkpoint_every=args.checkpoint_every,
                       val_triplets=args.val_triplets)
     sizes = None

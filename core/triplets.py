@@ -9,6 +9,13 @@
   paper ("adding noise perturbations to the object poses") and its reference
   code: a planar translation from U(-0.5, 0.5) m per axis and a rotation
   about z from U(-90, 90) degrees about the object's box centre.
+- Context negative (beyond the paper; a share ``context_share`` of the
+  triplets): one focus object stays exactly in place and all its queries are
+  drawn on it, while its surroundings change: every other object is removed
+  with p = 0.5 or else moved by the same pose noise. The paper's negative moves
+  the query's own object too, which the field can tell from the object alone;
+  this one can only be told by looking at the neighbours, so the field learns
+  to describe context ("the same desk without its chair is another place").
 - Query points, per object (supp. A.1): points of a grid in the object's box
   and an equal share of points near its surface. Each is paired with a point
   of S+; the negative query lies at the same place as the positive one (§3.2.1,
@@ -43,6 +50,8 @@ NEAR_SURFACE = 0.03         # metres: standard deviation of the near-surface off
 TRANSLATION_NOISE = 0.5     # metres: U(-0.5, 0.5) per planar axis
 YAW_NOISE = np.pi / 2       # radians: U(-90, 90) degrees
 MATCH_POINTS = 64           # surface samples per object in the Hungarian matching
+CONTEXT_REMOVE = 0.5        # context negative: probability that a surrounding object is removed
+CONTEXT_RADIUS = 0.75       # metres: a focus object needs a neighbour this close (the field's r)
 
 
 @dataclass
@@ -109,6 +118,29 @@ def perturb_poses(scene: Scene, matrices: np.ndarray, rng: np.random.Generator,
     return Scene(tuple(objects), scene.corners, scene.name)
 
 
+def perturb_context(scene: Scene, matrices: np.ndarray, focus: int, rng: np.random.Generator,
+                    remove: float = CONTEXT_REMOVE, translation: float = TRANSLATION_NOISE,
+                    yaw: float = YAW_NOISE) -> Scene:
+    """Context S-: object ``focus`` kept in place, every other one removed (p) or pose-perturbed."""
+    moved = perturb_poses(scene, matrices, rng, translation, yaw)
+    gone = rng.random(len(scene.objects)) < remove
+    objects = [scene.objects[i] if i == focus else moved.objects[i]
+               for i in range(len(scene.objects)) if i == focus or not gone[i]]
+    return Scene(tuple(objects), scene.corners, scene.name)
+
+
+def context_focus(scene: Scene, rng: np.random.Generator, radius: float = CONTEXT_RADIUS) -> int | None:
+    """A random object with another object within ``radius`` of its points (None: no such object)."""
+    centres = np.array([o.points.mean(axis=0) for o in scene.objects])
+    for i in rng.permutation(len(scene.objects)):
+        others = [j for j in range(len(scene.objects)) if j != i
+                  and np.linalg.norm(centres[j, :2] - centres[i, :2]) < 4.0]
+        pts = scene.objects[int(i)].points
+        if any(np.min(cdist(pts, scene.objects[j].points)) < radius for j in others):
+            return int(i)
+    return None
+
+
 def _grid_queries(matrices: np.ndarray, owners: np.ndarray, rng: np.random.Generator,
                   grid: int) -> np.ndarray:
     """World points of random cells of a ``grid``^3 lattice in each owner's box."""
@@ -142,14 +174,22 @@ def make_triplet(scene: Scene, shapes: ShapeLibrary, rng: np.random.Generator,
                  n_queries: int = QUERIES, grid: int = GRID, surface_share: float = SURFACE_SHARE,
                  near_surface: float = NEAR_SURFACE, translation: float = TRANSLATION_NOISE,
                  yaw: float = YAW_NOISE, k: int = ASPECT_NEIGHBOURS,
-                 match_points: int = MATCH_POINTS) -> Triplet:
-    """One training triplet of ``scene`` with ``n_queries`` paired query points."""
+                 match_points: int = MATCH_POINTS, context_share: float = 0.0) -> Triplet:
+    """One training triplet of ``scene`` with ``n_queries`` paired query points.
+
+    With probability ``context_share`` it is a context triplet (module docstring).
+    """
     if not scene.objects:
         raise ValueError(f"scene '{scene.name}' has no objects to build a triplet from")
     matrices = _matrices(scene)
     positive, positive_canonical = swap_shapes(scene, matrices, shapes, rng, k)
-    negative = perturb_poses(scene, matrices, rng, translation, yaw)
-    owners = rng.integers(len(scene.objects), size=n_queries)
+    focus = context_focus(scene, rng) if rng.random() < context_share else None
+    if focus is None:
+        negative = perturb_poses(scene, matrices, rng, translation, yaw)
+        owners = rng.integers(len(scene.objects), size=n_queries)
+    else:
+        negative = perturb_context(scene, matrices, focus, rng, translation=translation, yaw=yaw)
+        owners = np.full(n_queries, focus)
     n_surface = int(round(n_queries * surface_share))
     grid_points = _grid_queries(matrices, owners[n_surface:], rng, grid)
     surface, surface_pos = _surface_queries(scene, matrices, positive_canonical, owners[:n_surface], rng,

@@ -50,6 +50,18 @@ def test_train_checkpoint_resume_export(tmp_path):
     kp, _ = build_keypoint_scene(Scene(tuple(desk_group((0.0, 0.0), 0.0, np.random.default_rng(0)))))
     d = DescriptorField(w).describe(kp, kp.points[:10])
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-5)
+    # fine-tuning starts from that file's weights, here on context triplets only
+    tuned = tmp_path / "tuned"
+    res = run("--out", str(tuned), "--cache", str(cache), "--iterations", "2", "--checkpoint-every", "2",
+              "--validate-every", "2", "--init", str(out / "field.npz"), "--context-negatives", "1",
+              *TINY[2:])
+    assert res.returncode == 0, res.stderr[-2000:]
+    t = load_field(tuned / "field.npz")
+    assert t.config == w.config and t.meta["train_config"]["context_negatives"] == 1.0
+    assert t.meta["train_config"]["init"] == str(out / "field.npz")
+    assert any(not np.array_equal(t.arrays[k], w.arrays[k]) for k in w.arrays)
+    res = run("--out", str(tuned), "--init", str(out / "field.npz"), *TINY)
+    assert res.returncode == 2 and "--init takes the network size" in res.stderr
 
 
 @pytest.mark.slow

@@ -10,7 +10,8 @@ from scipy.spatial import cKDTree
 from core.rooms import generate_room
 from core.scene import Scene, SceneObject
 from core.shapes import Shape, ShapeLibrary, box_size, place_shape, to_canonical
-from core.triplets import GRID, Triplet, make_triplet, perturb_poses, triplet_stream
+from core.triplets import (GRID, Triplet, context_focus, make_triplet, perturb_context, perturb_poses,
+                           triplet_stream)
 
 
 @pytest.fixture(scope="module")
@@ -84,6 +85,39 @@ def test_perturbation_scale_is_a_parameter(room):
     still = perturb_poses(room, matrices, np.random.default_rng(0), translation=0.0, yaw=0.0)
     for a, n in zip(room.objects, still.objects):
         np.testing.assert_allclose(n.points, a.points, atol=1e-12)
+
+
+def test_context_triplet_keeps_the_focus_object_and_changes_its_surroundings(room, shapes):
+    t = make_triplet(room, shapes, np.random.default_rng(3), n_queries=64, context_share=1.0)
+    focus = int(t.query_objects[0])
+    assert np.all(t.query_objects == focus)
+    kept = {o.id: o for o in t.negative.objects}
+    np.testing.assert_array_equal(kept[room.objects[focus].id].points, room.objects[focus].points)
+    others = [o for o in room.objects if o.id != room.objects[focus].id]
+    removed = [o for o in others if o.id not in kept]
+    moved = [o for o in others if o.id in kept and not np.allclose(kept[o.id].points, o.points)]
+    assert len(removed) + len(moved) == len(others) and removed and moved
+    # the focus object has a neighbour within the field's radius, so the change is visible
+    pts = room.objects[focus].points
+    assert min(np.min(np.linalg.norm(pts[:, None] - o.points[None], axis=2)) for o in others) < 0.75
+
+
+def test_context_perturbation_removes_with_the_given_probability(room):
+    matrices = np.stack([o.matrix_world for o in room.objects])
+    assert len(perturb_context(room, matrices, 0, np.random.default_rng(0), remove=1.0).objects) == 1
+    whole = perturb_context(room, matrices, 0, np.random.default_rng(0), remove=0.0)
+    assert whole.ids == room.ids
+
+
+def test_no_focus_without_neighbours(shapes):
+    lone = Scene((SceneObject("a", "chair", np.random.default_rng(0).uniform(0, 0.4, (50, 3))),
+                  SceneObject("b", "chair", np.random.default_rng(1).uniform(5, 5.4, (50, 3)))))
+    assert context_focus(lone, np.random.default_rng(0)) is None
+
+
+def test_paper_triplets_by_default(room, shapes):
+    t = make_triplet(room, shapes, np.random.default_rng(3), n_queries=64)
+    assert t.negative.ids == room.ids and len(set(t.query_objects.tolist())) > 1
 
 
 def test_grid_queries_are_cells_of_the_owner_box_and_coincide(triplet, room):
