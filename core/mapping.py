@@ -11,12 +11,16 @@
    keep K_coarse, merge duplicates, re-seat each candidate on its
    Hungarian-matched centroids, outlier objects by that matching (2 m).
 4. Refine yaw, translation and per-axis scale with Adam.
-5. Local displacements: free per-point offsets with Adam on Eq. 6, then the
-   thin-plate spline of Eq. 4 fitted with smoothing lambda (``SceneMap``).
+5. Local displacements: per-object planar rigid motions, then free per-point
+   offsets, both with Adam on Eq. 6; the thin-plate spline of Eq. 4 is fitted
+   to the result with smoothing lambda (``SceneMap``).
 6. Top-K distinct maps under rho_valid, else "unmappable".
 
-Beyond the paper, the cost may carry a surface term (``SurfaceTerm``: distance
-to the nearest same-label reference keypoint), which the presets switch on.
+Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
+to the nearest same-label reference keypoint); the local stage starts with the
+per-object rigid motions (``rigid_object_displacements``); and a mirrored map
+is ranked as if ``mirror_penalty`` costlier (``ranking_cost``). The presets
+switch all three on.
 """
 from __future__ import annotations
 
@@ -377,24 +381,72 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
     return out
 
 
+def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.ndarray,
+                               cost_fn: MapCost, preset: Preset, check: CheckFn) -> np.ndarray:
+    """Per-object planar rigid motions on top of the affine map, minimising Eq. 6, (C, N, 3).
+
+    Each RoI object k of candidate c turns by theta_ck about its warped centroid
+    and shifts by t_ck; the displacement of its points is the difference to the
+    affine image. Three parameters per object, fitted on all of its points, let a
+    member that was moved and turned relative to the others (a chair pulled
+    back, a nightstand turned) follow, where free per-point steps only inch along
+    noisy gradients. The result starts the free displacements of
+    ``optimise_displacements``. Not in the paper.
+    """
+    n_obj = int(owner.max()) + 1
+    onehot = np.eye(n_obj)[owner]                                    # (N, K)
+    count = np.maximum(onehot.sum(axis=0), 1.0)
+    centre = np.einsum("cni,nk->cki", base, onehot) / count[None, :, None]   # (C, K, 3)
+    rel = base - centre[:, owner]                                    # (C, N, 3)
+    theta = np.zeros((len(base), n_obj))
+    shift = np.zeros((len(base), n_obj, 3))
+    opt_theta = Adam.like(theta, preset.object_lr_yaw)
+    opt_shift = Adam.like(shift, preset.object_lr_translation)
+    idx = None
+    y = base
+    for step in range(preset.object_steps):
+        if step % 10 == 0:
+            check()
+        c, s = np.cos(theta)[:, owner], np.sin(theta)[:, owner]      # (C, N)
+        turned = np.stack([c * rel[..., 0] - s * rel[..., 1], s * rel[..., 0] + c * rel[..., 1],
+                           rel[..., 2]], axis=2)
+        y = centre[:, owner] + turned + shift[:, owner]
+        if step % NEIGHBOUR_REFRESH == 0:
+            idx = cost_fn.nearest(y)
+        _, g = _masked_mean_cost(cost_fn, y, weight, idx)
+        d_turned = np.stack([-s * rel[..., 0] - c * rel[..., 1], c * rel[..., 0] - s * rel[..., 1]], axis=2)
+        g_theta = np.einsum("cn,nk->ck", np.sum(g[..., :2] * d_turned, axis=2), onehot)
+        g_shift = np.einsum("cni,nk->cki", g, onehot)
+        g_shift[..., 2] = 0.0                                        # objects stay on their floor
+        theta = opt_theta.step(theta, g_theta)
+        shift = opt_shift.step(shift, g_shift)
+    return y - base
+
+
 def optimise_displacements(base: np.ndarray, weight: np.ndarray, cost_fn: MapCost,
-                           preset: Preset, check: CheckFn) -> np.ndarray:
-    """Free per-point displacements delta minimising Eq. 6 (supplement A.3), (C, N, 3)."""
-    delta = np.zeros_like(base)
-    opt = Adam.like(delta, preset.local_lr)
+                           preset: Preset, check: CheckFn, start: np.ndarray | None = None
+                           ) -> np.ndarray:
+    """Free per-point displacements delta minimising Eq. 6 (supplement A.3), (C, N, 3).
+
+    ``start`` is an initial displacement (the per-object rigid motions); the
+    bound ``local_max_displacement`` applies to the free part on top of it.
+    """
+    start = np.zeros_like(base) if start is None else start
+    free = np.zeros_like(base)
+    opt = Adam.like(free, preset.local_lr)
     idx = None
     for step in range(preset.local_steps):
         if step % 10 == 0:
             check()
-        y = base + delta
+        y = base + start + free
         if step % NEIGHBOUR_REFRESH == 0:
             idx = cost_fn.nearest(y)
         _, g = _masked_mean_cost(cost_fn, y, weight, idx)
         # per-point steps: the mean's 1/N factor would only rescale Adam's moments
-        delta = opt.step(delta, g)
-        norm = np.linalg.norm(delta, axis=2, keepdims=True)
-        delta *= np.minimum(1.0, preset.local_max_displacement / np.maximum(norm, 1e-12))
-    return delta
+        free = opt.step(free, g)
+        norm = np.linalg.norm(free, axis=2, keepdims=True)
+        free *= np.minimum(1.0, preset.local_max_displacement / np.maximum(norm, 1e-12))
+    return start + free
 
 
 # ----------------------------------------------------------------------------------------
@@ -521,8 +573,10 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
     t0 = clock()
     cands, weight = _best_distinct(cands, weight, problem.roi_points, top_k, preset)
     base = cands.warp(problem.roi_points)
-    delta = (optimise_displacements(base, weight, cost_fn, preset, check)
-             if preset.local_steps > 0 else np.zeros_like(base))
+    start = (rigid_object_displacements(base, problem.roi_owner, weight, cost_fn, preset, check)
+             if preset.object_steps > 0 else np.zeros_like(base))
+    delta = (optimise_displacements(base, weight, cost_fn, preset, check, start)
+             if preset.local_steps > 0 else start)
     As = cands.A()
     maps = [_final_map(problem, cost_fn, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
                        preset) for c in range(len(cands.cost))]
@@ -533,7 +587,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
 def _best_distinct(cands: Candidates, weight: np.ndarray, roi_points: np.ndarray, top_k: int,
                    preset: Preset) -> tuple[Candidates, np.ndarray]:
     """The refined candidates worth a local stage: the cheapest distinct ones, one spare."""
-    order = np.argsort(cands.cost, kind="stable")
+    order = np.argsort(cands.cost + preset.mirror_penalty * cands.mirror, kind="stable")
     order = order[cands.cost[order] < preset.rho_valid] if np.any(cands.cost < preset.rho_valid) \
         else order[:1]
     warped = cands.warp(roi_points)
@@ -572,12 +626,22 @@ def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarr
                     mapped_points=mapped)
 
 
+def ranking_cost(m: SceneMap, preset: Preset) -> float:
+    """The cost maps are ranked by: a mirrored map must be cheaper by ``mirror_penalty``.
+
+    Symmetric furniture (tables, chairs, beds) fits as well mirrored as not; without
+    a preference the choice between the two flips on noise, and a map and its
+    inverse (or two regions of one room) disagree about handedness.
+    """
+    return m.cost + preset.mirror_penalty * float(np.linalg.det(m.A) < 0)
+
+
 def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset) -> list[SceneMap]:
     """The top-K maps below rho_valid whose mapped RoI points differ from every better one."""
     chosen: list[SceneMap] = []
-    for m in sorted(maps, key=lambda m: m.cost):
+    for m in sorted(maps, key=lambda m: ranking_cost(m, preset)):
         if m.cost >= preset.rho_valid:
-            break
+            continue
         if all(np.mean(np.linalg.norm(m.mapped_points - c.mapped_points, axis=1))
                >= preset.distinct_distance for c in chosen):
             chosen.append(m)

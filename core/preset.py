@@ -42,6 +42,9 @@ class Preset:
     refine_lr_yaw: float = 0.02
     refine_lr_scale: float = 0.01
     scale_bounds: tuple[float, float] = (0.5, 2.0)
+    object_steps: int = 40              # Adam steps on per-object rigid motions (0 = off)
+    object_lr_translation: float = 0.02
+    object_lr_yaw: float = 0.03
     local_steps: int = 40               # Adam steps on free per-point displacements
     local_lr: float = 0.01
     local_max_displacement: float = 0.5
@@ -50,6 +53,7 @@ class Preset:
     surface_cap: float = 1.0            # metres
     rho_valid: float = 1.0              # validity threshold on the final cost
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
+    mirror_penalty: float = 0.05        # a mirrored map is ranked as if this much costlier
     trained: bool = False
 
     @property

@@ -131,3 +131,48 @@ def test_tps_reproduces_known_smooth_deformation():
     jac = m.jacobian(probe[:5])
     assert jac.shape == (5, 3, 3)
     np.testing.assert_allclose(jac[:, 1, 0], 0.1 * probe[:5, 0], atol=0.02)  # d(bend_y)/dx
+
+
+def _map(cost: float, mirrored: bool, shift: float) -> SceneMap:
+    A = np.diag([-1.0 if mirrored else 1.0, 1.0, 1.0])
+    pts = np.zeros((4, 3))
+    return SceneMap(A=A, b=np.zeros(3), control_points=np.zeros((0, 3)), displacements=np.zeros((0, 3)),
+                    cost=cost, roi_points=pts, mapped_points=pts + shift)
+
+
+def test_mirror_penalty_prefers_the_proper_map_unless_the_mirror_is_clearly_better():
+    from core.mapping import distinct_valid
+    preset = dataclasses.replace(load_preset(), rho_valid=1.0, mirror_penalty=0.1)
+    mirrored, proper = _map(0.40, True, 0.0), _map(0.45, False, 1.0)
+    assert distinct_valid([mirrored, proper], 2, preset) == [proper, mirrored]
+    clearly = _map(0.30, True, 0.0)
+    assert distinct_valid([clearly, proper], 1, preset) == [clearly]
+    off = dataclasses.replace(preset, mirror_penalty=0.0)
+    assert distinct_valid([mirrored, proper], 1, off) == [mirrored]
+    # the threshold applies to the cost itself, not to the ranking cost
+    assert distinct_valid([_map(0.95, True, 0.0)], 1, preset)[0].cost == 0.95
+
+
+def test_object_rigid_stage_follows_a_member_moved_relative_to_the_group(pair):
+    """Chair pulled 0.3 m and turned 25 degrees in the reference: per-object motions track it."""
+    target, reference, motion = pair
+    c, s = np.cos(np.radians(25.0)), np.sin(np.radians(25.0))
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def bend(points: np.ndarray) -> np.ndarray:
+        centre = motion.apply(target.get("Chair").points).mean(axis=0)
+        return (points - centre) @ turn.T + centre + np.array([0.3, 0.0, 0.0])
+
+    bent = Scene(tuple(SceneObject(o.id, o.label, bend(o.points)) if o.id == "ref_Chair" else o
+                       for o in reference.objects), None, "bent")
+    chair = target.get("Chair").points
+    truth = bend(motion.apply(chair))
+    base = dataclasses.replace(load_preset("untrained"), rho_valid=np.inf, local_steps=0, object_steps=0)
+
+    def chair_error(preset) -> float:
+        best = Estimator(preset).estimate(target, bent, ROI).maps[0]
+        return float(np.mean(np.linalg.norm(best.apply(chair) - truth, axis=1)))
+
+    affine_only = chair_error(base)
+    rigid = chair_error(dataclasses.replace(base, object_steps=40))
+    assert rigid < 0.6 * affine_only, (affine_only, rigid)
