@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 # Pairs per tag. The full run fits the 30-minute budget on a 2-core machine.
 FULL_COUNTS: dict[str, int] = {"paper": 40, "common": 20, "none": 4,
-                               **{t: 12 for t in HARD_TAGS}}
+                               **{t: 20 for t in HARD_TAGS}}
 QUICK_COUNTS: dict[str, int] = {"paper": 3, "common": 2, "none": 1, **{t: 1 for t in HARD_TAGS}}
 # Validation pairs on which the hand-crafted field's validity threshold is calibrated.
 CALIBRATION_COUNTS: dict[str, int] = {"paper": 8, "common": 4, "none": 2, "deform": 2, "decoy": 2,

@@ -73,6 +73,12 @@ def summarise(scene: Scene, ids: list[str] | None = None, budget: int = 50) -> l
                           o.points[farthest_point_sampling(o.points, budget)]) for o in objs]
 
 
+def summarise_pair(target: Scene, reference: Scene, roi_ids: list[str], budget: int
+                   ) -> tuple[list[ObjectSummary], list[ObjectSummary]]:
+    """The RoI objects of the target and every object of the reference, summarised."""
+    return summarise(target, roi_ids, budget), summarise(reference, None, budget)
+
+
 @dataclass(frozen=True)
 class Similarity:
     """x -> s * blockdiag(Q, 1) x + t with Q a 2x2 rotation or reflection (det -1: mirror)."""
@@ -201,8 +207,7 @@ class RigidLabelMatcher:
     def estimate(self, target: Scene, reference: Scene, roi_ids: list[str], top_k: int = 1,
                  seed: int = 0) -> Estimate:
         started = time.perf_counter()
-        roi = summarise(target, roi_ids, self.budget)
-        ref = summarise(reference, None, self.budget)
+        roi, ref = summarise_pair(target, reference, roi_ids, self.budget)
         ref_labels = Counter(r.label for r in ref if r.label is not None)
         present = [i for i, o in enumerate(roi) if o.label in ref_labels]
         if not present or not ref:
@@ -376,8 +381,7 @@ class SceneGraphMatcher:
     def estimate(self, target: Scene, reference: Scene, roi_ids: list[str], top_k: int = 1,
                  seed: int = 0) -> Estimate:
         started = time.perf_counter()
-        roi = summarise(target, roi_ids, self.budget)
-        ref = summarise(reference, None, self.budget)
+        roi, ref = summarise_pair(target, reference, roi_ids, self.budget)
         if not ref:
             return _result([], roi_ids, started)
         g_roi = relation_graph(roi)
