@@ -47,6 +47,7 @@ class FieldConfig:
     ff: int = 128
     out_dim: int = 256
     ln_eps: float = 1e-5
+    pair_hidden: int = 0              # pairwise-distance attention bias (0: the paper's field)
 
     @property
     def width(self) -> int:
@@ -73,6 +74,10 @@ def parameter_shapes(cfg: FieldConfig) -> dict[str, tuple[int, ...]]:
         "final_ln.w": (w,), "final_ln.b": (w,),
         "head.w": (cfg.out_dim, w), "head.b": (cfg.out_dim,),
     }
+    if cfg.pair_hidden:
+        shapes.update({"pair.w1": (cfg.pair_hidden, 1), "pair.b1": (cfg.pair_hidden,),
+                       "pair.w2": (cfg.layers * cfg.heads, cfg.pair_hidden),
+                       "pair.b2": (cfg.layers * cfg.heads,)})
     for i in range(cfg.layers):
         p = f"layer{i}."
         shapes.update({
@@ -139,7 +144,9 @@ def load_field(path: str | os.PathLike) -> FieldWeights:
 
 @dataclass(frozen=True)
 class Neighbourhoods:
-    """Per query: normalised distances |q - p| / r, classes and a validity mask, (Q, K).
+    """Per query: normalised distances |q - p| / r, classes and a validity mask, (Q, K),
+    and the normalised offsets (p - q) / r, (Q, K, 3), whose pairwise distances the
+    field's optional attention bias reads.
 
     Neighbours are sorted by distance, so padding always comes last in a row.
     """
@@ -147,13 +154,19 @@ class Neighbourhoods:
     distance: np.ndarray   # float32
     classes: np.ndarray    # int64
     mask: np.ndarray       # bool, True = real neighbour
+    offsets: np.ndarray    # float32, zero for padding
 
     def rows(self, index: np.ndarray) -> "Neighbourhoods":
         """The given queries, without the columns that are padding for all of them."""
         mask = self.mask[index]
         used = int(mask.sum(axis=1).max()) if len(index) else 0
         return Neighbourhoods(self.distance[index, :used], self.classes[index, :used],
-                              mask[:, :used])
+                              mask[:, :used], self.offsets[index, :used])
+
+    def pair_distance(self) -> np.ndarray:
+        """|p_i - p_j| / r between the neighbours of each query, (Q, K, K)."""
+        diff = self.offsets[:, :, None, :] - self.offsets[:, None, :, :]
+        return np.sqrt(np.sum(diff * diff, axis=-1))
 
 
 def gather_neighbourhoods(kp: "KeypointScene", queries: np.ndarray, radius: float,
@@ -169,14 +182,15 @@ def gather_neighbourhoods(kp: "KeypointScene", queries: np.ndarray, radius: floa
     if k == 0 or len(q) == 0:
         n = len(q)
         return Neighbourhoods(np.zeros((n, 0), np.float32), np.zeros((n, 0), np.int64),
-                              np.zeros((n, 0), bool))
+                              np.zeros((n, 0), bool), np.zeros((n, 0, 3), np.float32))
     dist, idx = kp.tree.query(q, k=k, distance_upper_bound=radius)
     dist = dist.reshape(len(q), k)
     idx = idx.reshape(len(q), k)
     mask = np.isfinite(dist)
     safe = np.where(mask, idx, 0)
+    offsets = np.where(mask[..., None], (kp.points[safe] - q[:, None, :]) / radius, 0.0)
     return Neighbourhoods(np.where(mask, dist / radius, 0.0).astype(np.float32),
-                          np.where(mask, kp.classes[safe], 0), mask)
+                          np.where(mask, kp.classes[safe], 0), mask, offsets.astype(np.float32))
 
 
 # ----------------------------------------------------------------------------------------
@@ -208,8 +222,31 @@ def tokens(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray:
     return np.concatenate([cls, np.concatenate([dist_emb, sem_emb], axis=-1)], axis=1)
 
 
+def pair_bias(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray | None:
+    """Attention bias from neighbour-to-neighbour distances, (Q, layers, heads, 1+K, 1+K).
+
+    Beyond the paper: its tokens carry only |q - p| and the label, so the field
+    sees a multiset of distances and cannot tell how the neighbours are arranged
+    relative to each other (which side of the desk the chair is on). An MLP of
+    |p_i - p_j| / r adds a learned bias per layer and head to the attention
+    score of token i on token j; distances between neighbours are invariant to
+    rigid motions and mirrors, so the field stays so. Zero for the [CLS] row and
+    column; ``None`` when the config has no pair bias.
+    """
+    cfg, a = weights.config, weights.arrays
+    if not cfg.pair_hidden:
+        return None
+    q, k = nb.distance.shape
+    d = nb.pair_distance().reshape(-1, 1)
+    h = np.maximum(d @ a["pair.w1"].T + a["pair.b1"], 0.0)
+    b = (h @ a["pair.w2"].T + a["pair.b2"]).reshape(q, k, k, cfg.layers, cfg.heads)
+    out = np.zeros((q, cfg.layers, cfg.heads, k + 1, k + 1), dtype=np.float32)
+    out[:, :, :, 1:, 1:] = b.transpose(0, 3, 4, 1, 2)
+    return out
+
+
 def _attention(weights: FieldWeights, i: int, x: np.ndarray, key_bias: np.ndarray,
-               cls_only: bool) -> np.ndarray:
+               cls_only: bool, bias: np.ndarray | None = None) -> np.ndarray:
     """Multi-head self-attention of layer i; with ``cls_only`` only the CLS row is computed."""
     a, cfg = weights.arrays, weights.config
     n, t, w = x.shape
@@ -224,11 +261,14 @@ def _attention(weights: FieldWeights, i: int, x: np.ndarray, key_bias: np.ndarra
     qq = np.ascontiguousarray((xq.reshape(-1, w) @ in_w[:w].T + in_b[:w])
                               .reshape(n, tq, h, dh).transpose(0, 2, 1, 3))
     scores = np.matmul(qq * np.float32(1.0 / np.sqrt(dh)), kk) + key_bias[:, None, None, :]
+    if bias is not None:
+        scores = scores + bias[:, :, :tq]
     out = np.matmul(_softmax(scores), vv).transpose(0, 2, 1, 3).reshape(n * tq, w)
     return (out @ a[f"layer{i}.attn.out_w"].T + a[f"layer{i}.attn.out_b"]).reshape(n, tq, w)
 
 
-def _encode(weights: FieldWeights, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+def _encode(weights: FieldWeights, x: np.ndarray, mask: np.ndarray,
+            bias: np.ndarray | None = None) -> np.ndarray:
     """Post-norm transformer encoder; returns the final CLS embedding (n, width)."""
     a, cfg = weights.arrays, weights.config
     key_mask = np.concatenate([np.ones((len(x), 1), bool), mask], axis=1)
@@ -237,7 +277,8 @@ def _encode(weights: FieldWeights, x: np.ndarray, mask: np.ndarray) -> np.ndarra
         last = i == cfg.layers - 1
         p = f"layer{i}."
         res = x[:, :1] if last else x
-        y = _layer_norm(res + _attention(weights, i, x, key_bias, cls_only=last),
+        layer_bias = None if bias is None else bias[:, i]
+        y = _layer_norm(res + _attention(weights, i, x, key_bias, cls_only=last, bias=layer_bias),
                         a[p + "ln1.w"], a[p + "ln1.b"], cfg.ln_eps)
         n, t, w = y.shape
         f = np.maximum(y.reshape(-1, w) @ a[p + "ff.w1"].T + a[p + "ff.b1"], 0.0)
@@ -248,7 +289,7 @@ def _encode(weights: FieldWeights, x: np.ndarray, mask: np.ndarray) -> np.ndarra
 
 def forward(weights: FieldWeights, nb: Neighbourhoods) -> np.ndarray:
     """D for gathered neighbourhoods: (Q, out_dim) float32, unit length."""
-    cls = _encode(weights, tokens(weights, nb).astype(np.float32), nb.mask)
+    cls = _encode(weights, tokens(weights, nb).astype(np.float32), nb.mask, pair_bias(weights, nb))
     out = cls @ weights.arrays["head.w"].T + weights.arrays["head.b"]
     return out / np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-12)
 

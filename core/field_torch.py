@@ -4,7 +4,8 @@ Same network as ``field.py`` (which evaluates it in numpy at inference):
 distance-embedding MLP 1 -> hidden -> dist_dim, a semantic embedding table, a
 learned [CLS] token, post-norm transformer encoder layers (multi-head
 attention, ReLU feed-forward, dropout while training), a final LayerNorm on the
-CLS output, a linear head and L2 normalisation. ``export_weights`` /
+CLS output, a linear head and L2 normalisation, and, when the config asks for
+it, the pairwise-distance attention bias of ``field.pair_bias``. ``export_weights`` /
 ``load_weights`` convert to and from the plain array format. Imports torch:
 only training and the optional fast path use this module.
 """
@@ -34,7 +35,8 @@ class EncoderLayer(nn.Module):
         self.ln2 = nn.LayerNorm(width, eps=eps)
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, x: torch.Tensor, key_bias: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, key_bias: torch.Tensor,
+                bias: torch.Tensor | None = None) -> torch.Tensor:
         n, t, w = x.shape
         h, dh = self.heads, w // self.heads
         q, k, v = self.in_proj(x).split(w, dim=-1)
@@ -42,6 +44,8 @@ class EncoderLayer(nn.Module):
         k = k.reshape(n, t, h, dh).transpose(1, 2)
         v = v.reshape(n, t, h, dh).transpose(1, 2)
         scores = q @ k.transpose(-1, -2) / math.sqrt(dh) + key_bias[:, None, None, :]
+        if bias is not None:
+            scores = scores + bias
         att = self.drop(torch.softmax(scores, dim=-1)) @ v
         x = self.ln1(x + self.drop(self.out_proj(att.transpose(1, 2).reshape(n, t, w))))
         f = self.ff2(self.drop(torch.relu(self.ff1(x))))
@@ -63,26 +67,41 @@ class TorchDescriptorField(nn.Module):
                                     for _ in range(cfg.layers))
         self.final_ln = nn.LayerNorm(cfg.width, eps=cfg.ln_eps)
         self.head = nn.Linear(cfg.width, cfg.out_dim)
+        self.pair = None
+        if cfg.pair_hidden:
+            self.pair = nn.Sequential(nn.Linear(1, cfg.pair_hidden), nn.ReLU(),
+                                      nn.Linear(cfg.pair_hidden, cfg.layers * cfg.heads))
+            nn.init.zeros_(self.pair[2].weight)        # starts as the field without the bias
+            nn.init.zeros_(self.pair[2].bias)
+
+    def pair_bias(self, offsets: torch.Tensor) -> torch.Tensor | None:
+        """(n, layers, heads, 1+K, 1+K) bias from |p_i - p_j| / r (``field.pair_bias``)."""
+        if self.pair is None:
+            return None
+        n, k, _ = offsets.shape
+        d = torch.cdist(offsets, offsets).reshape(n, k, k, 1)
+        b = self.pair(d).reshape(n, k, k, self.cfg.layers, self.cfg.heads).permute(0, 3, 4, 1, 2)
+        return nn.functional.pad(b, (1, 0, 1, 0))
 
     def forward(self, distance: torch.Tensor, classes: torch.Tensor,
-                mask: torch.Tensor) -> torch.Tensor:
+                mask: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
         n, k = distance.shape
         tok = torch.cat([self.dist(distance.reshape(n, k, 1)), self.sem(classes)], dim=-1)
         x = torch.cat([self.cls.expand(n, 1, -1), tok], dim=1)
         key_mask = torch.cat([torch.ones(n, 1, dtype=torch.bool, device=mask.device), mask], dim=1)
         key_bias = torch.zeros(key_mask.shape, dtype=x.dtype, device=x.device)
         key_bias = key_bias.masked_fill(~key_mask, -1e30)
-        for layer in self.layers:
-            x = layer(x, key_bias)
+        bias = self.pair_bias(offsets)
+        for i, layer in enumerate(self.layers):
+            x = layer(x, key_bias, None if bias is None else bias[:, i])
         out = self.head(self.final_ln(x[:, 0]))
         return nn.functional.normalize(out, dim=-1)
 
 
 def neighbourhood_tensors(nb: Neighbourhoods, device: str | torch.device = "cpu"
-                          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    return (torch.from_numpy(np.ascontiguousarray(nb.distance)).to(device),
-            torch.from_numpy(np.ascontiguousarray(nb.classes)).to(device),
-            torch.from_numpy(np.ascontiguousarray(nb.mask)).to(device))
+                          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    return tuple(torch.from_numpy(np.ascontiguousarray(a)).to(device)
+                 for a in (nb.distance, nb.classes, nb.mask, nb.offsets))
 
 
 def _name_map(cfg: FieldConfig) -> dict[str, str]:
@@ -92,6 +111,9 @@ def _name_map(cfg: FieldConfig) -> dict[str, str]:
              "sem.table": "sem.weight", "cls": "cls",
              "final_ln.w": "final_ln.weight", "final_ln.b": "final_ln.bias",
              "head.w": "head.weight", "head.b": "head.bias"}
+    if cfg.pair_hidden:
+        names.update({"pair.w1": "pair.0.weight", "pair.b1": "pair.0.bias",
+                      "pair.w2": "pair.2.weight", "pair.b2": "pair.2.bias"})
     for i in range(cfg.layers):
         for ours, theirs in [("attn.in_w", "in_proj.weight"), ("attn.in_b", "in_proj.bias"),
                              ("attn.out_w", "out_proj.weight"), ("attn.out_b", "out_proj.bias"),
@@ -120,6 +142,21 @@ def load_weights(weights: FieldWeights, dropout: float = 0.1) -> TorchDescriptor
              for ours, theirs in _name_map(weights.config).items()}
     model.load_state_dict(state)
     return model
+
+
+def initialise_from(model: TorchDescriptorField, weights: FieldWeights) -> None:
+    """Copy every parameter the weight file has into ``model`` (fine-tuning start).
+
+    The model may have more (a pair bias the file's network lacks, which then
+    starts at zero, i.e. as the file's field); a parameter of another shape is
+    a ``ValueError``.
+    """
+    state = model.state_dict()
+    for ours, theirs in _name_map(weights.config).items():
+        if theirs not in state or tuple(state[theirs].shape) != weights.arrays[ours].shape:
+            raise ValueError(f"parameter '{ours}' of the initial field does not fit the network")
+        state[theirs] = torch.from_numpy(np.array(weights.arrays[ours]))
+    model.load_state_dict(state)
 
 
 def seeded_field(cfg: FieldConfig, seed: int, meta: dict | None = None) -> FieldWeights:

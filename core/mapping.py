@@ -17,10 +17,9 @@
 6. Top-K distinct maps under rho_valid, else "unmappable".
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
-to the nearest same-label reference keypoint); the local stage starts with the
-per-object rigid motions (``rigid_object_displacements``); and a mirrored map
-is ranked as if ``mirror_penalty`` costlier (``ranking_cost``). The presets
-switch all three on.
+to the nearest same-label reference keypoint), and the local stage starts with
+per-object rigid motions (``rigid_object_displacements``). The presets switch
+both on.
 """
 from __future__ import annotations
 
@@ -587,7 +586,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
 def _best_distinct(cands: Candidates, weight: np.ndarray, roi_points: np.ndarray, top_k: int,
                    preset: Preset) -> tuple[Candidates, np.ndarray]:
     """The refined candidates worth a local stage: the cheapest distinct ones, one spare."""
-    order = np.argsort(cands.cost + preset.mirror_penalty * cands.mirror, kind="stable")
+    order = np.argsort(cands.cost, kind="stable")
     order = order[cands.cost[order] < preset.rho_valid] if np.any(cands.cost < preset.rho_valid) \
         else order[:1]
     warped = cands.warp(roi_points)
@@ -626,22 +625,12 @@ def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarr
                     mapped_points=mapped)
 
 
-def ranking_cost(m: SceneMap, preset: Preset) -> float:
-    """The cost maps are ranked by: a mirrored map must be cheaper by ``mirror_penalty``.
-
-    Symmetric furniture (tables, chairs, beds) fits as well mirrored as not; without
-    a preference the choice between the two flips on noise, and a map and its
-    inverse (or two regions of one room) disagree about handedness.
-    """
-    return m.cost + preset.mirror_penalty * float(np.linalg.det(m.A) < 0)
-
-
 def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset) -> list[SceneMap]:
     """The top-K maps below rho_valid whose mapped RoI points differ from every better one."""
     chosen: list[SceneMap] = []
-    for m in sorted(maps, key=lambda m: ranking_cost(m, preset)):
+    for m in sorted(maps, key=lambda m: m.cost):
         if m.cost >= preset.rho_valid:
-            continue
+            break
         if all(np.mean(np.linalg.norm(m.mapped_points - c.mapped_points, axis=1))
                >= preset.distinct_distance for c in chosen):
             chosen.append(m)

@@ -53,7 +53,6 @@ class Preset:
     surface_cap: float = 1.0            # metres
     rho_valid: float = 1.0              # validity threshold on the final cost
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
-    mirror_penalty: float = 0.05        # a mirrored map is ranked as if this much costlier
     trained: bool = False
 
     @property

@@ -28,8 +28,9 @@ import torch.distributed as dist
 from torch import nn
 
 from .datasets import SplitSizes, default_cache_dir, load_rooms
+from .errors import BadInput
 from .field import FieldConfig, Neighbourhoods, gather_neighbourhoods, load_field, save_field
-from .field_torch import TorchDescriptorField, export_weights, load_weights, neighbourhood_tensors
+from .field_torch import TorchDescriptorField, export_weights, initialise_from, neighbourhood_tensors
 from .keypoints import build_keypoint_scene
 from .labels import NUM_CLASSES
 from .preset import load_preset
@@ -68,9 +69,9 @@ class Batch:
     which other positives may serve as in-scene negatives.
     """
 
-    anchor: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
-    positive: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
-    negative: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    anchor: tuple[torch.Tensor, ...]
+    positive: tuple[torch.Tensor, ...]
+    negative: tuple[torch.Tensor, ...]
     group: torch.Tensor
     where: torch.Tensor
 
@@ -82,15 +83,17 @@ def _gather(scene: Scene, queries: np.ndarray, cfg: FieldConfig) -> Neighbourhoo
     return gather_neighbourhoods(kp, queries, cfg.radius, cfg.max_tokens)
 
 
-def _stack(nbs: list, device: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _stack(nbs: list, device: str) -> tuple[torch.Tensor, ...]:
     k = max(nb.distance.shape[1] for nb in nbs)
 
     def pad(a: np.ndarray, value) -> np.ndarray:
-        return np.pad(a, ((0, 0), (0, k - a.shape[1])), constant_values=value)
+        return np.pad(a, ((0, 0), (0, k - a.shape[1])) + ((0, 0),) * (a.ndim - 2),
+                      constant_values=value)
 
     merged = Neighbourhoods(np.concatenate([pad(nb.distance, 0.0) for nb in nbs]),
                             np.concatenate([pad(nb.classes, 0) for nb in nbs]),
-                            np.concatenate([pad(nb.mask, False) for nb in nbs]))
+                            np.concatenate([pad(nb.mask, False) for nb in nbs]),
+                            np.concatenate([pad(nb.offsets, 0.0) for nb in nbs]))
     return neighbourhood_tensors(merged.rows(np.arange(len(merged.mask))), device)
 
 
@@ -179,8 +182,10 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
     shapes = ShapeLibrary.load(cache_dir)            # primitives where the cache has no catalogs
     train_rooms = load_rooms("train", cache_dir, sizes=sizes)
     val_rooms = load_rooms("val", cache_dir, sizes=sizes)
-    model = (load_weights(load_field(cfg.init), dropout=cfg.dropout) if cfg.init
-             else TorchDescriptorField(net, dropout=cfg.dropout)).to(device)
+    model = TorchDescriptorField(net, dropout=cfg.dropout)
+    if cfg.init:
+        initialise_from(model, load_field(cfg.init))
+    model = model.to(device)
     core_model: nn.Module = model
     if distributed:
         model = nn.parallel.DistributedDataParallel(model)
@@ -263,7 +268,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="share of triplets whose negative keeps the queried object and changes "
                              "its surroundings (0: the paper's negatives only)")
     parser.add_argument("--init", default="",
-                        help="start from this field .npz (fine-tuning) instead of a seeded network")
+                        help="start from this field .npz (fine-tuning) instead of a seeded network; "
+                             "--network may then only add to it (e.g. {\"pair_hidden\": 16})")
     parser.add_argument("--seed", type=int, default=TrainConfig.seed)
     parser.add_argument("--validate-every", type=int, default=TrainConfig.validate_every)
     parser.add_argument("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
@@ -282,9 +288,10 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--device cuda: no CUDA device is available")
     if args.threads:
         torch.set_num_threads(args.threads)
-    if args.init and args.network:
-        parser.error("--init takes the network size from the field file; drop --network")
-    base = load_field(args.init or load_preset("untrained").field_path).config
+    try:
+        base = load_field(args.init or load_preset("untrained").field_path).config
+    except BadInput as exc:
+        parser.error(f"--init: {exc}")
     net = dataclasses.replace(base, num_classes=NUM_CLASSES, **json.loads(args.network or "{}"))
     cfg = TrainConfig(iterations=args.iterations, batch_triplets=args.batch_triplets,
                       queries_per_triplet=args.queries, lr=args.lr, seed=args.seed,
@@ -298,6 +305,11 @@ def main(argv: list[str] | None = None) -> None:
             sizes = SplitSizes(*(int(v) for v in args.rooms.split(",")))
         except (TypeError, ValueError):
             parser.error("--rooms takes three counts: TRAIN,VAL,TEST")
+    if args.init:
+        try:
+            initialise_from(TorchDescriptorField(net), load_field(args.init))
+        except (BadInput, ValueError) as exc:
+            parser.error(f"--init: {exc}")
     final = train(net, cfg, Path(args.out), Path(args.cache), args.device,
                   resume=not args.no_resume, sizes=sizes)
     if args.export and (not dist.is_initialized()) and os.environ.get("RANK", "0") == "0":

@@ -105,3 +105,61 @@ def test_weight_file_shape_mismatch_is_reported(tmp_path):
     save_field(type(w)(w.config, arrays, {}), path)
     with pytest.raises(BadInput, match="head.w"):
         load_field(path)
+
+
+def _paired(seed: int) -> "FieldWeights":
+    """A seeded network with a random (non-zero) pairwise-distance attention bias."""
+    torch_field = pytest.importorskip("core.field_torch")
+    from core.field import FieldWeights
+    w = torch_field.seeded_field(FieldConfig(num_classes=NUM_CLASSES, pair_hidden=8), seed=seed)
+    rng = np.random.default_rng(seed)
+    arrays = dict(w.arrays)
+    for k in ("pair.w2", "pair.b2"):
+        arrays[k] = rng.normal(0, 1.0, arrays[k].shape).astype(np.float32)
+    return FieldWeights(w.config, arrays, w.meta)
+
+
+def test_pair_bias_parity_and_invariance(pair):
+    torch_field = pytest.importorskip("core.field_torch")
+    w = _paired(4)
+    kp, _ = build_keypoint_scene(pair[0])
+    rng = np.random.default_rng(0)
+    q = np.concatenate([kp.points[::3], rng.uniform(-1, 9, (200, 3))])
+    a = DescriptorField(w, backend="numpy").describe(kp, q)
+    b = DescriptorField(w, backend="torch").describe(kp, q)
+    assert np.abs(a - b).max() < 1e-5
+    motion = RigidMotion(-1.3, np.array([2.0, 5.0, 0.0]), True)
+    kp2, _ = build_keypoint_scene(moved(pair[0], motion))
+    assert np.abs(DescriptorField(w).describe(kp2, motion.apply(q)) - a).max() < 1e-4
+    # the bias changes the field, and the file round trip keeps it
+    plain = dict(w.arrays, **{"pair.w2": np.zeros_like(w.arrays["pair.w2"]),
+                              "pair.b2": np.zeros_like(w.arrays["pair.b2"])})
+    from core.field import FieldWeights
+    assert np.abs(DescriptorField(FieldWeights(w.config, plain)).describe(kp, q) - a).max() > 1e-3
+    again = torch_field.export_weights(torch_field.load_weights(w))
+    assert all(np.array_equal(w.arrays[k], again.arrays[k]) for k in w.arrays)
+
+
+def test_zero_pair_bias_is_the_field_without_it(pair):
+    """Fine-tuning adds the bias at zero: the start is exactly the initial field."""
+    torch_field = pytest.importorskip("core.field_torch")
+    base = torch_field.seeded_field(FieldConfig(num_classes=NUM_CLASSES), seed=5)
+    model = torch_field.TorchDescriptorField(FieldConfig(num_classes=NUM_CLASSES, pair_hidden=8))
+    torch_field.initialise_from(model, base)
+    grown = torch_field.export_weights(model)
+    kp, _ = build_keypoint_scene(pair[0])
+    q = kp.points[::5]
+    assert np.abs(DescriptorField(grown).describe(kp, q) - DescriptorField(base).describe(kp, q)).max() < 1e-6
+    with pytest.raises(ValueError, match="does not fit"):
+        torch_field.initialise_from(torch_field.TorchDescriptorField(
+            FieldConfig(num_classes=NUM_CLASSES, ff=64)), base)
+
+
+def test_neighbourhood_offsets_match_the_distances(pair):
+    kp, _ = build_keypoint_scene(pair[0])
+    nb = gather_neighbourhoods(kp, kp.points[:40] + 0.02, radius=0.75, max_tokens=10)
+    np.testing.assert_allclose(np.linalg.norm(nb.offsets, axis=2), nb.distance, atol=1e-5)
+    assert not np.any(nb.offsets[~nb.mask])
+    d = nb.pair_distance()
+    assert d.shape == (40, nb.distance.shape[1], nb.distance.shape[1])
+    np.testing.assert_allclose(d, d.transpose(0, 2, 1), atol=1e-6)

@@ -133,26 +133,6 @@ def test_tps_reproduces_known_smooth_deformation():
     np.testing.assert_allclose(jac[:, 1, 0], 0.1 * probe[:5, 0], atol=0.02)  # d(bend_y)/dx
 
 
-def _map(cost: float, mirrored: bool, shift: float) -> SceneMap:
-    A = np.diag([-1.0 if mirrored else 1.0, 1.0, 1.0])
-    pts = np.zeros((4, 3))
-    return SceneMap(A=A, b=np.zeros(3), control_points=np.zeros((0, 3)), displacements=np.zeros((0, 3)),
-                    cost=cost, roi_points=pts, mapped_points=pts + shift)
-
-
-def test_mirror_penalty_prefers_the_proper_map_unless_the_mirror_is_clearly_better():
-    from core.mapping import distinct_valid
-    preset = dataclasses.replace(load_preset(), rho_valid=1.0, mirror_penalty=0.1)
-    mirrored, proper = _map(0.40, True, 0.0), _map(0.45, False, 1.0)
-    assert distinct_valid([mirrored, proper], 2, preset) == [proper, mirrored]
-    clearly = _map(0.30, True, 0.0)
-    assert distinct_valid([clearly, proper], 1, preset) == [clearly]
-    off = dataclasses.replace(preset, mirror_penalty=0.0)
-    assert distinct_valid([mirrored, proper], 1, off) == [mirrored]
-    # the threshold applies to the cost itself, not to the ranking cost
-    assert distinct_valid([_map(0.95, True, 0.0)], 1, preset)[0].cost == 0.95
-
-
 def test_object_rigid_stage_follows_a_member_moved_relative_to_the_group(pair):
     """Chair pulled 0.3 m and turned 25 degrees in the reference: per-object motions track it."""
     target, reference, motion = pair

@@ -60,8 +60,15 @@ def test_train_checkpoint_resume_export(tmp_path):
     assert t.config == w.config and t.meta["train_config"]["context_negatives"] == 1.0
     assert t.meta["train_config"]["init"] == str(out / "field.npz")
     assert any(not np.array_equal(t.arrays[k], w.arrays[k]) for k in w.arrays)
-    res = run("--out", str(tuned), "--init", str(out / "field.npz"), *TINY)
-    assert res.returncode == 2 and "--init takes the network size" in res.stderr
+    # a pair bias may be added to the initial network; a parameter of another size may not
+    paired = tmp_path / "paired"
+    res = run("--out", str(paired), "--cache", str(cache), "--iterations", "2", "--checkpoint-every", "2",
+              "--validate-every", "2", "--init", str(out / "field.npz"),
+              "--network", json.dumps({"pair_hidden": 8}), *TINY[2:])
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert load_field(paired / "field.npz").arrays["pair.w2"].shape == (w.config.layers * w.config.heads, 8)
+    res = run("--out", str(tuned), "--init", str(out / "field.npz"), "--network", json.dumps({"ff": 64}))
+    assert res.returncode == 2 and "--init: parameter 'layer0.ff.w1'" in res.stderr
 
 
 @pytest.mark.slow
