@@ -47,7 +47,7 @@ class Preset:
     object_lr_yaw: float = 0.03
     local_steps: int = 40               # Adam steps on free per-point displacements
     local_lr: float = 0.01
-    local_max_displacement: float = 0.5
+    local_max_displacement: float = 0.5  # metres, free part on top of the per-object motions
     tps_smoothing: float = 0.5          # lambda of Eq. A.2
     surface_weight: float = 2.0         # geometric term per metre (mapping.SurfaceTerm); 0 = off
     surface_cap: float = 1.0            # metres

@@ -14,17 +14,18 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import sys
+from dataclasses import replace
 from pathlib import Path
 
-from dataclasses import replace
-
-from core.datasets import load_rooms
-from core.evaluate import CALIBRATION_COUNTS
-from core.evaluation.methods import calibrate_validity
-from core.evaluation.pairs import LibraryReshape, build_pairs
-from core.field import DescriptorField, load_field
-from core.preset import PRESET_DIR, load_preset
-from core.shapes import ShapeLibrary
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from core.datasets import load_rooms  # noqa: E402
+from core.evaluate import CALIBRATION_COUNTS  # noqa: E402
+from core.evaluation.methods import calibrate_validity  # noqa: E402
+from core.evaluation.pairs import LibraryReshape, build_pairs  # noqa: E402
+from core.field import DescriptorField, load_field  # noqa: E402
+from core.preset import PRESET_DIR, load_preset  # noqa: E402
+from core.shapes import ShapeLibrary  # noqa: E402
 
 
 def attribution_markdown(rows: list[dict[str, str]]) -> str:
