@@ -9,7 +9,8 @@
    the yaws are offset so that the pair's principal axes align.
 3. Coarse cost Eq. 5 (mean over RoI points of |D_tgt(p) - D_ref(Ap + b)|),
    keep K_coarse, merge duplicates, re-seat each candidate on its
-   Hungarian-matched centroids, outlier objects by that matching (2 m).
+   Hungarian-matched centroids, outlier objects by that matching (2 m); a
+   candidate needs two inlier objects and more than half of the RoI.
 4. Refine yaw, translation and per-axis scale with Adam.
 5. Local displacements: per-object planar rigid motions, then free per-point
    offsets, both with Adam on Eq. 6; the thin-plate spline of Eq. 4 is fitted
@@ -518,7 +519,14 @@ def reseat_on_matches(problem: MapProblem, cands: Candidates, cost_fn: MapCost,
 
 def _select_for_refinement(problem: MapProblem, cands: Candidates, preset: Preset
                            ) -> tuple[Candidates, np.ndarray]:
-    """Outlier rejection: keep the candidates with the most inlier objects (supplement A.2)."""
+    """Outlier rejection: keep the candidates with the most inlier objects (supplement A.2).
+
+    A candidate needs ``min_inliers`` inlier objects (all of a smaller RoI) and more
+    than half of the RoI: one shared object is no analogy. This rule, not the
+    coarse cost cap, is what rejects a lone match, so the cap can stay loose
+    enough for a group with a member missing, whose coarse cost still counts
+    the missing member's points. Returns no candidate when none qualifies.
+    """
     As = cands.A()
     inliers = []
     for c in range(len(cands.cost)):
@@ -526,6 +534,11 @@ def _select_for_refinement(problem: MapProblem, cands: Candidates, preset: Prese
         inliers.append([m is not None for m in match])
     inl = np.array(inliers, dtype=bool).reshape(len(cands.cost), len(problem.roi))
     count = inl.sum(axis=1)
+    n = len(problem.roi)
+    enough = (count >= min(n, preset.min_inliers)) & (2 * count > n)
+    if not np.any(enough):
+        return cands.take(np.zeros(0, dtype=int)), np.zeros((0, len(problem.roi_owner)))
+    count = np.where(enough, count, 0)
     order = np.lexsort((cands.cost, -count))
     best = count[order[0]]
     chosen = [o for o in order if count[o] == best]
@@ -561,6 +574,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
         cands = reseat_on_matches(problem, cands, cost_fn, preset)
     cands, weight = _select_for_refinement(problem, cands, preset)
     timing["affine"] = clock() - t0
+    if len(cands.cost) == 0:
+        return []
     check()
     progress(0.45, "refining affine maps")
 

@@ -32,9 +32,10 @@ class Preset:
     mirrors: bool = True                # N_rfl: with and without an x-mirror
     init_scale_range: tuple[float, float] = (0.67, 1.5)
     k_coarse: int = 30                  # K_coarse
-    coarse_max_cost: float = 1.5        # candidates above this coarse cost are dropped
+    coarse_max_cost: float = 2.0        # candidates above this coarse cost are dropped
     duplicate_distance: float = 0.1     # candidates whose warped RoI differ less are one
     outlier_distance: float = 2.0       # Hungarian outlier threshold (supplement A.2)
+    min_inliers: int = 2                # a map needs this many inlier objects (and over half the RoI)
     align_matched_centroids: bool = True  # re-seat candidates on their matched centroids
     max_refined: int = 6                # candidates refined after outlier rejection
     refine_steps: int = 40              # Adam steps on yaw, translation, per-axis scale

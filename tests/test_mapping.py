@@ -113,6 +113,22 @@ def test_outlier_object_is_rejected(estimator, pair):
     assert est.maps[0].matches["Desk"] == "ref_Desk"
 
 
+def test_missing_member_still_maps_but_one_shared_object_does_not(pair):
+    """Two of three members present: mapped, the missing one unmatched. One of three: unmappable."""
+    target, reference, _ = pair
+    estimator = Estimator(load_preset())
+
+    def without(*ids: str) -> Scene:
+        return Scene(tuple(o for o in reference.objects if o.id not in ids), None, "r")
+
+    est = estimator.estimate(target, without("ref_Lamp"), ROI)
+    assert est.status == "mapped"
+    assert est.maps[0].matches == {"Desk": "ref_Desk", "Chair": "ref_Chair", "Lamp": None}
+    desks = [o for o in reference.objects if o.label == "desk"]
+    chairs_and_lamps = [o.id for o in reference.objects if o.label in ("chair", "lamp")]
+    assert desks and estimator.estimate(target, without(*chairs_and_lamps), ROI).status == "unmappable"
+
+
 def test_tps_reproduces_known_smooth_deformation():
     rng = np.random.default_rng(0)
     ctrl = rng.uniform(-1, 1, (200, 3))
