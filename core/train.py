@@ -288,10 +288,13 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--device cuda: no CUDA device is available")
     if args.threads:
         torch.set_num_threads(args.threads)
-    try:
-        base = load_field(args.init or load_preset("untrained").field_path).config
-    except BadInput as exc:
-        parser.error(f"--init: {exc}")
+    init = None
+    if args.init:
+        try:
+            init = load_field(args.init)
+        except BadInput as exc:
+            parser.error(f"--init: {exc}")
+    base = (init or load_field(load_preset("untrained").field_path)).config
     net = dataclasses.replace(base, num_classes=NUM_CLASSES, **json.loads(args.network or "{}"))
     cfg = TrainConfig(iterations=args.iterations, batch_triplets=args.batch_triplets,
                       queries_per_triplet=args.queries, lr=args.lr, seed=args.seed,
@@ -305,10 +308,10 @@ def main(argv: list[str] | None = None) -> None:
             sizes = SplitSizes(*(int(v) for v in args.rooms.split(",")))
         except (TypeError, ValueError):
             parser.error("--rooms takes three counts: TRAIN,VAL,TEST")
-    if args.init:
+    if init is not None:                      # the network must take the file's weights
         try:
-            initialise_from(TorchDescriptorField(net), load_field(args.init))
-        except (BadInput, ValueError) as exc:
+            initialise_from(TorchDescriptorField(net), init)
+        except ValueError as exc:
             parser.error(f"--init: {exc}")
     final = train(net, cfg, Path(args.out), Path(args.cache), args.device,
                   resume=not args.no_resume, sizes=sizes)

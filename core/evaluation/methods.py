@@ -76,6 +76,16 @@ def calibrate_validity(preset: Preset, field: Field, pairs: Sequence[ScenePair])
     return max(candidates, key=lambda rho: (validity_accuracy(scores, rho), -rho))
 
 
+def calibrated(preset: Preset, field: Field, calibration: Sequence[ScenePair]
+               ) -> tuple[Preset, str]:
+    """The preset with rho_valid calibrated on ``calibration`` (if any), and how it was set."""
+    if not calibration:
+        return preset, f"rho_valid {preset.rho_valid:.3f}: preset's"
+    rho = calibrate_validity(preset, field, calibration)
+    return (replace(preset, rho_valid=rho),
+            f"rho_valid {rho:.3f}: calibrated on {len(calibration)} validation pairs")
+
+
 def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
                   calibration: Sequence[ScenePair] = ()) -> list[NamedMethod]:
     """The requested rows, in table order (baselines first, ours last).
@@ -95,19 +105,16 @@ def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
             rows.append(NamedMethod("Rigid label matcher", RigidLabelMatcher()))
         elif key == "handcrafted":
             field = HandcraftedField()
-            rho = calibrate_validity(preset, field, calibration) if calibration else preset.rho_valid
-            how = f"calibrated on {len(calibration)} validation pairs" if calibration else "preset's"
+            tuned, how = calibrated(preset, field, calibration)
             rows.append(NamedMethod("3D point feature field (hand-crafted)",
-                                    Estimator(replace(preset, rho_valid=rho), field=field),
+                                    Estimator(tuned, field=field),
                                     f"label-wise distance histograms, our map estimation "
-                                    f"(preset '{preset.name}', rho_valid {rho:.3f}: {how})"))
+                                    f"(preset '{preset.name}', {how})"))
         elif key == "untrained" and not same_as_untrained:
             field = DescriptorField(load_field(untrained.field_path))
-            rho = calibrate_validity(untrained, field, calibration) if calibration else untrained.rho_valid
-            how = f"calibrated on {len(calibration)} validation pairs" if calibration else "preset's"
-            rows.append(NamedMethod("Ours, untrained field",
-                                    Estimator(replace(untrained, rho_valid=rho), field=field),
-                                    f"preset 'untrained': a seeded random network (rho_valid {rho:.3f}: {how})"))
+            tuned, how = calibrated(untrained, field, calibration)
+            rows.append(NamedMethod("Ours, untrained field", Estimator(tuned, field=field),
+                                    f"preset 'untrained': a seeded random network ({how})"))
         elif key == "no-semantic":
             field = DescriptorField(without_semantics(load_field(preset.field_path)))
             rows.append(NamedMethod("Ours w/o semantic embedding", Estimator(preset, field=field),
