@@ -18,9 +18,11 @@
 6. Top-K distinct maps under rho_valid, else "unmappable".
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
-to the nearest same-label reference keypoint), and the local stage starts with
+to the nearest same-label reference keypoint), candidates are ranked with a
+context penalty (``ContextTerm``: do the objects around the RoI land on
+reference objects of their labels?), and the local stage starts with
 per-object rigid motions (``rigid_object_displacements``). The presets switch
-both on.
+them on.
 """
 from __future__ import annotations
 
@@ -142,6 +144,63 @@ class SurfaceTerm:
 
 
 @dataclass(frozen=True)
+class ContextTerm:
+    """How well a map carries the RoI's surroundings onto reference objects of their labels.
+
+    The descriptors see the surroundings only through neighbourhoods that the
+    group's own members dominate. A symmetric group (a sofa and its table, a bed
+    between two nightstands) then has a mirror-image map of nearly the same
+    cost, and so does a copy of the group standing without its surroundings
+    (a decoy). The objects around the RoI settle both: each context object's
+    centroid is carried by the candidate's affine map and costs its horizontal
+    distance to the nearest reference centroid of its label, capped at ``cap``
+    and divided by it. A context object missing from the reference costs every
+    candidate alike. The penalty is ``weight`` times the mean over context
+    objects. It orders candidates from the start; a final map's cost carries it
+    relative to the refined candidate that carries the context best, so a group
+    moved into a room with other surroundings (every candidate equally off) is
+    judged by Eq. 6 alone. Not in the paper (it is the paper's context, scored
+    at object level).
+    """
+
+    centroids: np.ndarray                    # (K, 3) context objects of the target
+    labels: tuple[str, ...]
+    reference: dict[str, np.ndarray]         # label -> (n, 2) reference centroids
+    weight: float
+    cap: float
+
+    @classmethod
+    def around(cls, target: KeypointScene, roi: list[int], reference: KeypointScene,
+               radius: float, weight: float, cap: float) -> "ContextTerm":
+        """The target objects within ``radius`` (horizontally) of any RoI keypoint."""
+        roi_xy = np.concatenate([target.points_of(i)[:, :2] for i in roi])
+        near = cKDTree(roi_xy)
+        others = [i for i in range(len(target.object_ids)) if i not in set(roi)]
+        if others:
+            d, _ = near.query(target.centroids[others, :2])
+            others = [i for i, di in zip(others, d) if di <= radius]
+        by_label: dict[str, list[np.ndarray]] = {}
+        for j, label in enumerate(reference.labels):
+            by_label.setdefault(label, []).append(reference.centroids[j, :2])
+        return cls(target.centroids[others].reshape(-1, 3),
+                   tuple(target.labels[i] for i in others),
+                   {k: np.array(v) for k, v in by_label.items()}, weight, cap)
+
+    def penalty(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(C,) penalty of C affine maps (A: (C, 3, 3), b: (C, 3))."""
+        if len(self.labels) == 0 or self.weight == 0:
+            return np.zeros(len(A))
+        y = (np.einsum("cij,kj->cki", A, self.centroids) + b[:, None, :])[..., :2]
+        cost = np.ones(y.shape[:2])
+        for k, label in enumerate(self.labels):
+            ref = self.reference.get(label)
+            if ref is not None:
+                d = np.linalg.norm(y[:, k, None, :] - ref[None], axis=2).min(axis=1)
+                cost[:, k] = np.minimum(d, self.cap) / self.cap
+        return self.weight * cost.mean(axis=1)
+
+
+@dataclass(frozen=True)
 class MapCost:
     """The per-point cost the map minimises: Eq. 5/6's descriptor distance (+ surface term)."""
 
@@ -194,14 +253,20 @@ class Candidates:
     sigma: np.ndarray      # (C, 3) per-axis scale
     mirror: np.ndarray     # (C,) bool
     b: np.ndarray          # (C, 3)
-    cost: np.ndarray       # (C,)
+    cost: np.ndarray       # (C,) Eq. 5/6 cost
+    context: np.ndarray    # (C,) ContextTerm penalty
 
     def A(self) -> np.ndarray:
         return affine_matrix(self.yaw, self.sigma, self.mirror)
 
+    @property
+    def rank(self) -> np.ndarray:
+        """What candidates are ordered by: the cost plus the context penalty."""
+        return self.cost + self.context
+
     def take(self, order: np.ndarray) -> "Candidates":
         return Candidates(self.yaw[order], self.sigma[order], self.mirror[order],
-                          self.b[order], self.cost[order])
+                          self.b[order], self.cost[order], self.context[order])
 
     def warp(self, points: np.ndarray) -> np.ndarray:
         """(C, N, 3) warped points."""
@@ -255,7 +320,7 @@ def affine_pool(target: KeypointScene, roi: list[int], reference: KeypointScene,
                     rows.append((yaw, s, mirror, ci, cj))
     if not rows:
         return Candidates(np.zeros(0), np.zeros((0, 3)), np.zeros(0, bool), np.zeros((0, 3)),
-                          np.zeros(0))
+                          np.zeros(0), np.zeros(0))
     yaw = np.array([r[0] for r in rows])
     sigma = np.array([[r[1], r[1], 1.0] for r in rows])
     mirror = np.array([r[2] for r in rows])
@@ -264,7 +329,7 @@ def affine_pool(target: KeypointScene, roi: list[int], reference: KeypointScene,
     cj = np.array([r[4] for r in rows])
     b = cj - np.einsum("cij,cj->ci", A, ci)
     b[:, 2] = dz          # height kept: floors are aligned, not centroids
-    return Candidates(yaw, sigma, mirror, b, np.zeros(len(rows)))
+    return Candidates(yaw, sigma, mirror, b, np.zeros(len(rows)), np.zeros(len(rows)))
 
 
 def coarse_costs(cands: Candidates, roi_points: np.ndarray, cost: MapCost) -> np.ndarray:
@@ -274,8 +339,8 @@ def coarse_costs(cands: Candidates, roi_points: np.ndarray, cost: MapCost) -> np
 
 
 def merge_duplicates(cands: Candidates, roi_points: np.ndarray, distance: float) -> Candidates:
-    """Keep the cheapest of candidates whose warped RoI points nearly coincide."""
-    order = np.argsort(cands.cost, kind="stable")
+    """Keep the best ranked of candidates whose warped RoI points nearly coincide."""
+    order = np.argsort(cands.rank, kind="stable")
     cands = cands.take(order)
     warped = cands.warp(roi_points)
     keep: list[int] = []
@@ -376,7 +441,7 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         yaw = opt_yaw.step(yaw, g_yaw)
         sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
         b = opt_b.step(b, g.sum(axis=1))
-    out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy())
+    out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy(), cands.context.copy())
     out.cost, _ = _masked_mean_cost(cost_fn, out.warp(roi_points), weight)
     return out
 
@@ -471,6 +536,10 @@ class MapProblem:
                    if preset.surface_weight > 0 else None)
         return MapCost(self.ref_field, self.roi_features, classes, surface)
 
+    def context(self, preset: Preset) -> ContextTerm:
+        return ContextTerm.around(self.target, self.roi, self.reference, preset.context_radius,
+                                  preset.context_weight, preset.context_cap)
+
 
 def _roi_centroids(problem: MapProblem) -> np.ndarray:
     return np.array([problem.roi_points[problem.roi_owner == k].mean(axis=0)
@@ -502,7 +571,7 @@ def align_to_matches(cands: Candidates, c: int, src: np.ndarray, dst: np.ndarray
 
 
 def reseat_on_matches(problem: MapProblem, cands: Candidates, cost_fn: MapCost,
-                      preset: Preset) -> Candidates:
+                      context: ContextTerm, preset: Preset) -> Candidates:
     """Align every candidate to its matched centroids, then re-cost and merge duplicates."""
     centroids = _roi_centroids(problem)
     As = cands.A()
@@ -514,6 +583,7 @@ def reseat_on_matches(problem: MapProblem, cands: Candidates, cost_fn: MapCost,
             align_to_matches(cands, c, centroids[[k for k, _ in pairs]],
                              problem.reference.centroids[[j for _, j in pairs]])
     cands.cost = coarse_costs(cands, problem.roi_points, cost_fn)
+    cands.context = context.penalty(cands.A(), cands.b)
     return merge_duplicates(cands, problem.roi_points, preset.duplicate_distance)
 
 
@@ -539,7 +609,7 @@ def _select_for_refinement(problem: MapProblem, cands: Candidates, preset: Prese
     if not np.any(enough):
         return cands.take(np.zeros(0, dtype=int)), np.zeros((0, len(problem.roi_owner)))
     count = np.where(enough, count, 0)
-    order = np.lexsort((cands.cost, -count))
+    order = np.lexsort((cands.rank, -count))
     best = count[order[0]]
     chosen = [o for o in order if count[o] == best]
     for o in order:                     # top up with the next inlier counts for top-K variety
@@ -563,15 +633,17 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
         timing["affine"] = clock() - t0
         return []
     cost_fn = problem.cost(preset)
+    context = problem.context(preset)
     pool.cost = coarse_costs(pool, problem.roi_points, cost_fn)
-    keep = np.argsort(pool.cost, kind="stable")[:preset.k_coarse]
+    pool.context = context.penalty(pool.A(), pool.b)
+    keep = np.argsort(pool.rank, kind="stable")[:preset.k_coarse]
     keep = keep[pool.cost[keep] < preset.coarse_max_cost]
     if len(keep) == 0:
         timing["affine"] = clock() - t0
         return []
     cands = merge_duplicates(pool.take(keep), problem.roi_points, preset.duplicate_distance)
     if preset.align_matched_centroids:
-        cands = reseat_on_matches(problem, cands, cost_fn, preset)
+        cands = reseat_on_matches(problem, cands, cost_fn, context, preset)
     cands, weight = _select_for_refinement(problem, cands, preset)
     timing["affine"] = clock() - t0
     if len(cands.cost) == 0:
@@ -581,6 +653,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
 
     t0 = clock()
     cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check)
+    cands.context = context.penalty(cands.A(), cands.b)
+    cands.context -= cands.context.min()
     timing["refine"] = clock() - t0
     progress(0.7, "local displacements")
 
@@ -593,16 +667,16 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int,
              if preset.local_steps > 0 else start)
     As = cands.A()
     maps = [_final_map(problem, cost_fn, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
-                       preset) for c in range(len(cands.cost))]
+                       cands.context[c], preset) for c in range(len(cands.cost))]
     timing["local"] = clock() - t0
     return distinct_valid(maps, top_k, preset)
 
 
 def _best_distinct(cands: Candidates, weight: np.ndarray, roi_points: np.ndarray, top_k: int,
                    preset: Preset) -> tuple[Candidates, np.ndarray]:
-    """The refined candidates worth a local stage: the cheapest distinct ones, one spare."""
-    order = np.argsort(cands.cost, kind="stable")
-    order = order[cands.cost[order] < preset.rho_valid] if np.any(cands.cost < preset.rho_valid) \
+    """The refined candidates worth a local stage: the best ranked distinct ones, one spare."""
+    order = np.argsort(cands.rank, kind="stable")
+    order = order[cands.rank[order] < preset.rho_valid] if np.any(cands.rank < preset.rho_valid) \
         else order[:1]
     warped = cands.warp(roi_points)
     keep: list[int] = []
@@ -617,8 +691,12 @@ def _best_distinct(cands: Candidates, weight: np.ndarray, roi_points: np.ndarray
 
 
 def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarray,
-               delta: np.ndarray, weight: np.ndarray, affine_cost: float, preset: Preset) -> SceneMap:
-    """Fit the TPS to the inliers' displacements; keep it only if it lowers the cost."""
+               delta: np.ndarray, weight: np.ndarray, affine_cost: float, context: float,
+               preset: Preset) -> SceneMap:
+    """Fit the TPS to the inliers' displacements; keep it only if it lowers the cost.
+
+    The map's cost is Eq. 6 plus its (relative) context penalty.
+    """
     inlier = weight > 0
     affine_only = SceneMap(A=A, b=b, control_points=np.zeros((0, 3)),
                            displacements=np.zeros((0, 3)), smoothing=preset.tps_smoothing)
@@ -636,7 +714,7 @@ def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarr
                for k, m in enumerate(match)}
     return SceneMap(A=A, b=b, control_points=chosen.control_points,
                     displacements=chosen.displacements, smoothing=preset.tps_smoothing,
-                    cost=float(cost), matches=matches, roi_points=problem.roi_points.copy(),
+                    cost=float(cost + context), matches=matches, roi_points=problem.roi_points.copy(),
                     mapped_points=mapped)
 
 

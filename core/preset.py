@@ -52,6 +52,9 @@ class Preset:
     tps_smoothing: float = 0.5          # lambda of Eq. A.2
     surface_weight: float = 2.0         # geometric term per metre (mapping.SurfaceTerm); 0 = off
     surface_cap: float = 1.0            # metres
+    context_weight: float = 1.5         # ContextTerm penalty at full mismatch; 0 = off
+    context_radius: float = 2.5         # metres from the RoI: the objects that are its context
+    context_cap: float = 1.0            # metres: a context object this far off costs in full
     rho_valid: float = 1.0              # validity threshold on the final cost
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
     trained: bool = False

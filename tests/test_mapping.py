@@ -8,10 +8,13 @@ import pytest
 
 from core.estimator import Cancelled, Estimator
 from core.field import DescriptorField, FieldConfig
+from core.keypoints import build_keypoint_scene
 from core.labels import NUM_CLASSES
+from core.mapping import ContextTerm
 from core.preset import load_preset
 from core.scene import Scene, SceneObject
 from core.scenemap import SceneMap
+from core.synthetic import RigidMotion, box_object, moved_copy
 from core_fixtures import desk_pair
 
 ROI = ["Desk", "Chair", "Lamp"]
@@ -172,3 +175,50 @@ def test_object_rigid_stage_follows_a_member_moved_relative_to_the_group(pair):
     affine_only = chair_error(base)
     rigid = chair_error(dataclasses.replace(base, object_steps=40))
     assert rigid < 0.6 * affine_only, (affine_only, rigid)
+
+
+def _lounge(prefix: str, rng: np.random.Generator, decoy: bool) -> list[SceneObject]:
+    """A sofa and its table (a mirror-symmetric pair), a lamp and a plant on one side only;
+    with ``decoy`` a second sofa and table stand alone 6 m away."""
+    objects = [box_object(f"{prefix}Sofa", "sofa", (0.0, 0.0), (2.0, 0.9, 0.8), 0.0, rng),
+               box_object(f"{prefix}Table", "table", (0.0, 1.2), (1.0, 0.6, 0.45), 0.0, rng),
+               box_object(f"{prefix}Lamp", "lamp", (2.3, 0.0), (0.3, 0.3, 1.5), 0.0, rng),
+               box_object(f"{prefix}Plant", "plant", (2.2, 2.0), (0.4, 0.4, 0.9), 0.0, rng)]
+    if decoy:
+        objects += [box_object(f"{prefix}Sofa2", "sofa", (6.0, 0.0), (2.0, 0.9, 0.8), 0.0, rng),
+                    box_object(f"{prefix}Table2", "table", (6.0, 1.2), (1.0, 0.6, 0.45), 0.0, rng)]
+    return objects
+
+
+def test_context_penalty_scores_the_surroundings():
+    """Identity carries lamp and plant home (penalty 0); the x-mirror and a far shift do not."""
+    rng = np.random.default_rng(0)
+    scene = Scene(tuple(_lounge("", rng, decoy=True)), None, "s")
+    kp, _ = build_keypoint_scene(scene, 50)
+    roi = [kp.index_of("Sofa"), kp.index_of("Table")]
+    term = ContextTerm.around(kp, roi, kp, radius=2.5, weight=1.5, cap=1.0)
+    assert sorted(term.labels) == ["lamp", "plant"]          # the decoy is 4 m away: no context
+    assert len(ContextTerm.around(kp, roi, kp, 1.0, 1.5, 1.0).labels) == 0
+    mirror = np.diag([-1.0, 1.0, 1.0])
+    A = np.stack([np.eye(3), mirror, np.eye(3)])
+    b = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [6.0, 0.0, 0.0]])
+    identity, mirrored, shifted = term.penalty(A, b)
+    assert identity < 0.05
+    assert mirrored > 1.0 and shifted == pytest.approx(1.5)
+    assert np.all(dataclasses.replace(term, weight=0.0).penalty(A, b) == 0.0)
+
+
+def test_symmetric_group_is_mapped_by_its_surroundings_not_onto_a_decoy():
+    """Sofa + table (mirror-symmetric) in a room resampled, turned and with a lone copy of
+    the pair: the map follows the lamp and plant, unmirrored, onto the true pair. Lamp and
+    plant stand beyond the field's radius; with these samples the descriptors alone
+    (context_weight 0) pick the lone copy, mirrored."""
+    target = Scene(tuple(_lounge("", np.random.default_rng(21), decoy=False)), None, "t")
+    motion = RigidMotion(0.7, np.array([3.0, -2.0, 0.0]), False)
+    fresh = Scene(tuple(_lounge("ref_", np.random.default_rng(22), decoy=True)), None, "r")
+    reference = moved_copy(fresh, motion, rename="")
+    est = Estimator(load_preset()).estimate(target, reference, ["Sofa", "Table"])
+    best = est.maps[0]
+    assert best.matches == {"Sofa": "ref_Sofa", "Table": "ref_Table"}
+    assert np.linalg.det(best.A) > 0
+    assert pcp(best, motion.apply(best.roi_points), 0.25) >= 0.9

@@ -53,7 +53,8 @@ def main() -> None:
                         CALIBRATION_COUNTS, args.seed)
     rho = calibrate_validity(replace(load_preset("untrained"), trained=True), DescriptorField(weights), pairs)
     target = PRESET_DIR / "field_trained.npz"
-    shutil.copyfile(args.weights, target)
+    if Path(args.weights).resolve() != target.resolve():     # re-calibrating the bundled field
+        shutil.copyfile(args.weights, target)
     base = json.loads((PRESET_DIR / "untrained.json").read_text())
     base.update({"name": "default", "field_file": target.name, "trained": True,
                  "rho_valid": round(float(rho), 4),
