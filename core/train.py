@@ -53,6 +53,8 @@ class TrainConfig:
     tau: float = 0.2
     scene_negatives: float = 0.3      # metres; 0 = the paper's single S- negative only
     context_negatives: float = 0.0    # share of context triplets (triplets.py); 0 = the paper's only
+    positive_translation: float = 0.0  # metres of pose noise on S+ objects (triplets.py); 0 = paper
+    positive_yaw: float = 0.0         # degrees of yaw noise on S+ objects; 0 = paper
     init: str = ""                    # field file the run starts from (fine-tuning); "" = seeded init
     dropout: float = 0.0             # reference code 0.1; off: abundant synthetic data, and 30 % faster on CPU
     seed: int = 0
@@ -140,10 +142,14 @@ def info_nce(model: nn.Module, batch: Batch, tau: float, scene_negatives: float 
     return loss, accuracy
 
 
-def _triplets(rooms: list[Scene], shapes: ShapeLibrary, count: int,
-              rng: np.random.Generator, context_share: float = 0.0) -> list[Triplet]:
-    return [make_triplet(rooms[int(rng.integers(len(rooms)))], shapes, rng,
-                         context_share=context_share) for _ in range(count)]
+def _triplets(rooms: list[Scene], shapes: ShapeLibrary, count: int, rng: np.random.Generator,
+              cfg: TrainConfig | None = None) -> list[Triplet]:
+    """``count`` triplets; without ``cfg`` the paper's (validation), else with its options."""
+    options = {} if cfg is None else dict(context_share=cfg.context_negatives,
+                                          positive_translation=cfg.positive_translation,
+                                          positive_yaw=np.radians(cfg.positive_yaw))
+    return [make_triplet(rooms[int(rng.integers(len(rooms)))], shapes, rng, **options)
+            for _ in range(count)]
 
 
 def validate(model: nn.Module, val: list[Batch], tau: float) -> dict[str, float]:
@@ -213,8 +219,7 @@ def train(net: FieldConfig, cfg: TrainConfig, out_dir: Path, cache_dir: Path | N
         lr = cfg.lr * (0.2 if step >= cfg.lr_drop_at * cfg.iterations else 1.0)
         for group in opt.param_groups:
             group["lr"] = lr
-        batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng,
-                                     cfg.context_negatives), net,
+        batch = make_batch(_triplets(train_rooms, shapes, cfg.batch_triplets, rng, cfg), net,
                            cfg.queries_per_triplet, rng, device)
         loss, acc = info_nce(model, batch, cfg.tau, cfg.scene_negatives)
         opt.zero_grad()
@@ -267,6 +272,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--context-negatives", type=float, default=TrainConfig.context_negatives,
                         help="share of triplets whose negative keeps the queried object and changes "
                              "its surroundings (0: the paper's negatives only)")
+    parser.add_argument("--positive-translation", type=float,
+                        default=TrainConfig.positive_translation,
+                        help="metres of planar pose noise on every S+ object (0: the paper's S+)")
+    parser.add_argument("--positive-yaw", type=float, default=TrainConfig.positive_yaw,
+                        help="degrees of yaw noise on every S+ object (0: the paper's S+)")
     parser.add_argument("--init", default="",
                         help="start from this field .npz (fine-tuning) instead of a seeded network; "
                              "--network may then only add to it (e.g. {\"pair_hidden\": 16})")
@@ -284,6 +294,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=None,
                         help="torch threads (1 is fastest when other jobs share the cores)")
     args = parser.parse_args(argv)
+    for flag, value in (("--positive-translation", args.positive_translation),
+                        ("--positive-yaw", args.positive_yaw),
+                        ("--context-negatives", args.context_negatives)):
+        if value < 0:
+            parser.error(f"{flag} must not be negative, got {value}")
     if args.device == "cuda" and not torch.cuda.is_available():
         parser.error("--device cuda: no CUDA device is available")
     if args.threads:
@@ -300,6 +315,8 @@ def main(argv: list[str] | None = None) -> None:
                       queries_per_triplet=args.queries, lr=args.lr, seed=args.seed,
                       scene_negatives=args.scene_negatives,
                       context_negatives=args.context_negatives, init=args.init,
+                      positive_translation=args.positive_translation,
+                      positive_yaw=args.positive_yaw,
                       validate_every=args.validate_every, checkpoint_every=args.checkpoint_every,
                       val_triplets=args.val_triplets)
     sizes = None

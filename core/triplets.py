@@ -16,6 +16,11 @@
   the query's own object too, which the field can tell from the object alone;
   this one can only be told by looking at the neighbours, so the field learns
   to describe context ("the same desk without its chair is another place").
+- Positive jitter (beyond the paper; off unless ``positive_translation`` or
+  ``positive_yaw`` > 0): every object of S+ is also moved by a small pose
+  noise, its query counterparts with it, so that S+ is "the same place,
+  re-furnished and slightly rearranged" and the field learns to tolerate a
+  chair pulled back or a nightstand turned (the hard set's *deform* pairs).
 - Query points, per object (supp. A.1): points of a grid in the object's box
   and an equal share of points near its surface. Each is paired with a point
   of S+; the negative query lies at the same place as the positive one (§3.2.1,
@@ -129,6 +134,16 @@ def perturb_context(scene: Scene, matrices: np.ndarray, focus: int, rng: np.rand
     return Scene(tuple(objects), scene.corners, scene.name)
 
 
+def jitter_positive(positive: Scene, matrices: np.ndarray, owners: np.ndarray,
+                    queries_pos: np.ndarray, rng: np.random.Generator, translation: float,
+                    yaw: float) -> tuple[Scene, np.ndarray]:
+    """S+ with every object's pose perturbed, and each query counterpart moved with its owner."""
+    moved = perturb_poses(positive, matrices, rng, translation, yaw)
+    frames = np.stack([np.asarray(o.matrix_world) for o in moved.objects]) @ np.linalg.inv(matrices)
+    t = frames[owners]
+    return moved, np.einsum("qij,qj->qi", t[:, :3, :3], queries_pos) + t[:, :3, 3]
+
+
 def context_focus(scene: Scene, rng: np.random.Generator, radius: float = CONTEXT_RADIUS) -> int | None:
     """A random object with another object within ``radius`` of its points (None: no such object)."""
     centres = np.array([o.points.mean(axis=0) for o in scene.objects])
@@ -174,10 +189,12 @@ def make_triplet(scene: Scene, shapes: ShapeLibrary, rng: np.random.Generator,
                  n_queries: int = QUERIES, grid: int = GRID, surface_share: float = SURFACE_SHARE,
                  near_surface: float = NEAR_SURFACE, translation: float = TRANSLATION_NOISE,
                  yaw: float = YAW_NOISE, k: int = ASPECT_NEIGHBOURS,
-                 match_points: int = MATCH_POINTS, context_share: float = 0.0) -> Triplet:
+                 match_points: int = MATCH_POINTS, context_share: float = 0.0,
+                 positive_translation: float = 0.0, positive_yaw: float = 0.0) -> Triplet:
     """One training triplet of ``scene`` with ``n_queries`` paired query points.
 
-    With probability ``context_share`` it is a context triplet (module docstring).
+    With probability ``context_share`` it is a context triplet; with a positive
+    jitter S+ is also slightly rearranged (module docstring).
     """
     if not scene.objects:
         raise ValueError(f"scene '{scene.name}' has no objects to build a triplet from")
@@ -194,9 +211,12 @@ def make_triplet(scene: Scene, shapes: ShapeLibrary, rng: np.random.Generator,
     grid_points = _grid_queries(matrices, owners[n_surface:], rng, grid)
     surface, surface_pos = _surface_queries(scene, matrices, positive_canonical, owners[:n_surface], rng,
                                             match_points, near_surface)
+    queries_pos = np.concatenate([surface_pos, grid_points])
+    if positive_translation > 0 or positive_yaw > 0:
+        positive, queries_pos = jitter_positive(positive, matrices, owners, queries_pos, rng,
+                                                positive_translation, positive_yaw)
     return Triplet(anchor=scene, positive=positive, negative=negative,
-                   queries=np.concatenate([surface, grid_points]),
-                   queries_pos=np.concatenate([surface_pos, grid_points]),
+                   queries=np.concatenate([surface, grid_points]), queries_pos=queries_pos,
                    query_objects=owners)
 
 

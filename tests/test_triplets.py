@@ -210,3 +210,22 @@ def test_stream_draws_from_all_scenes(shapes):
     np.testing.assert_array_equal(first.queries, again.queries)
     with pytest.raises(ValueError):
         next(triplet_stream([], shapes, seed=0))
+
+
+def test_positive_jitter_moves_objects_and_their_counterparts_together(room, shapes):
+    """S+ rearranged by small pose noise: each counterpart keeps its place in its owner's box."""
+    plain = make_triplet(room, shapes, np.random.default_rng(5), n_queries=200)
+    jit = make_triplet(room, shapes, np.random.default_rng(5), n_queries=200,
+                       positive_translation=0.2, positive_yaw=np.radians(20.0))
+    np.testing.assert_array_equal(plain.queries, jit.queries)
+    assert jit.positive.ids == plain.positive.ids
+    shifts = []
+    for i, (a, b) in enumerate(zip(plain.positive.objects, jit.positive.objects)):
+        rows = jit.query_objects == i
+        np.testing.assert_allclose(to_canonical(plain.queries_pos[rows], a.matrix_world),
+                                   to_canonical(jit.queries_pos[rows], b.matrix_world), atol=1e-9)
+        np.testing.assert_allclose(to_canonical(a.points, a.matrix_world),
+                                   to_canonical(b.points, b.matrix_world), atol=1e-9)
+        shifts.append(np.abs(b.matrix_world[:2, 3] - a.matrix_world[:2, 3]))
+    assert 0.02 < np.max(shifts) <= 0.2
+    np.testing.assert_allclose(jit.negative.objects[0].points, plain.negative.objects[0].points)
