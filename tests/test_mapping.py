@@ -10,7 +10,7 @@ from core.estimator import Cancelled, Estimator
 from core.field import DescriptorField, FieldConfig
 from core.keypoints import build_keypoint_scene
 from core.labels import NUM_CLASSES
-from core.mapping import ContextTerm
+from core.mapping import ContextTerm, InterpolatedField
 from core.preset import load_preset
 from core.scene import Scene, SceneObject
 from core.scenemap import SceneMap
@@ -222,3 +222,21 @@ def test_symmetric_group_is_mapped_by_its_surroundings_not_onto_a_decoy():
     assert best.matches == {"Sofa": "ref_Sofa", "Table": "ref_Table"}
     assert np.linalg.det(best.A) > 0
     assert pcp(best, motion.apply(best.roi_points), 0.25) >= 0.9
+
+
+def test_interpolated_field_gradient_matches_finite_differences():
+    rng = np.random.default_rng(4)
+    feats = rng.normal(size=(60, 8))
+    feats /= np.linalg.norm(feats, axis=1, keepdims=True)
+    interp = InterpolatedField(rng.uniform(0, 2, (60, 3)), feats)
+    y = rng.uniform(0.3, 1.7, (10, 3))
+    target = feats[rng.integers(60, size=10)]
+    idx = interp.nearest(y)
+    cost, grad = interp.cost_and_gradient(y, target, idx=idx)
+    h = 1e-3                      # the weights are float32
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        up, _ = interp.cost_and_gradient(y + step, target, with_gradient=False, idx=idx)
+        down, _ = interp.cost_and_gradient(y - step, target, with_gradient=False, idx=idx)
+        np.testing.assert_allclose(grad[:, axis], (up - down) / (2 * h), rtol=5e-3, atol=1e-4)
