@@ -11,7 +11,7 @@
    keep K_coarse, merge duplicates, re-seat each candidate on its
    Hungarian-matched centroids, outlier objects by that matching (2 m); a
    candidate needs two inlier objects and more than half of the RoI.
-4. Refine yaw, translation and per-axis scale with Adam.
+4. Refine yaw, translation and per-axis (planar) scale with Adam.
 5. Local displacements: per-object planar rigid motions, then free per-point
    offsets, both with Adam on Eq. 6; the thin-plate spline of Eq. 4 is fitted
    to the result with smoothing lambda (``SceneMap``).
@@ -414,7 +414,12 @@ def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
 
 def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
                   cost_fn: MapCost, preset: Preset, check: CheckFn) -> Candidates:
-    """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam."""
+    """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam.
+
+    The height scale sigma_z stays at 1 unless ``refine_height_scale``: floors are
+    aligned, and a group-wide squash of heights lowered the cost without being
+    right (validation group pairs, Bi-PCP@0.25 0.59 -> 0.66 with it fixed).
+    """
     yaw, sigma, b = cands.yaw.copy(), cands.sigma.copy(), cands.b.copy()
     opt_yaw = Adam.like(yaw, preset.refine_lr_yaw)
     opt_sigma = Adam.like(sigma, preset.refine_lr_scale)
@@ -438,6 +443,8 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         dR[:, 1, 0], dR[:, 1, 1] = R[:, 0, 0], -R[:, 1, 0]
         g_yaw = np.einsum("cij,cij->c", dA, dR * (sigma * m)[:, None, :])
         g_sigma = np.einsum("cij,cij->cj", dA, R * m[:, None, :])
+        if not preset.refine_height_scale:
+            g_sigma[:, 2] = 0.0
         yaw = opt_yaw.step(yaw, g_yaw)
         sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
         b = opt_b.step(b, g.sum(axis=1))

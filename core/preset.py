@@ -42,6 +42,7 @@ class Preset:
     refine_lr_translation: float = 0.03
     refine_lr_yaw: float = 0.02
     refine_lr_scale: float = 0.01
+    refine_height_scale: bool = False   # refine sigma_z too; off: heights keep their scale
     scale_bounds: tuple[float, float] = (0.5, 2.0)
     object_steps: int = 40              # Adam steps on per-object rigid motions (0 = off)
     object_lr_translation: float = 0.02
