@@ -175,7 +175,8 @@ class ContextTerm:
         """The target objects within ``radius`` (horizontally) of any RoI keypoint."""
         roi_xy = np.concatenate([target.points_of(i)[:, :2] for i in roi])
         near = cKDTree(roi_xy)
-        others = [i for i in range(len(target.object_ids)) if i not in set(roi)]
+        members = set(roi)
+        others = [i for i in range(len(target.object_ids)) if i not in members]
         if others:
             d, _ = near.query(target.centroids[others, :2])
             others = [i for i, di in zip(others, d) if di <= radius]
