@@ -172,7 +172,8 @@ class ContextTerm:
     @classmethod
     def around(cls, target: KeypointScene, roi: list[int], reference: KeypointScene,
                radius: float, weight: float, cap: float) -> "ContextTerm":
-        """The target objects within ``radius`` (horizontally) of any RoI keypoint."""
+        """The non-RoI target objects whose centroid lies within ``radius`` (horizontally)
+        of some RoI keypoint."""
         roi_xy = np.concatenate([target.points_of(i)[:, :2] for i in roi])
         near = cKDTree(roi_xy)
         members = set(roi)
@@ -255,7 +256,7 @@ class Candidates:
     mirror: np.ndarray     # (C,) bool
     b: np.ndarray          # (C, 3)
     cost: np.ndarray       # (C,) Eq. 5/6 cost
-    context: np.ndarray    # (C,) ContextTerm penalty
+    context: np.ndarray    # (C,) ContextTerm penalty (after refinement: minus the lowest)
 
     def A(self) -> np.ndarray:
         return affine_matrix(self.yaw, self.sigma, self.mirror)
