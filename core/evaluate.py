@@ -30,7 +30,7 @@ import numpy as np
 
 from .datasets import load_rooms
 from .errors import BadInput
-from .evaluation.harness import NamedMethod, PairScore, score_pair
+from .evaluation.harness import NamedMethod, PairScore, ReferenceScore, placement_reference, score_pair
 from .evaluation.methods import METHOD_KEYS, build_methods, parse_method_keys
 from .evaluation.pairs import HARD_TAGS, LibraryReshape, PairRecipe, ScenePair, build_pairs
 from .evaluation.report import json_report, markdown_report, pair_figure, time_figure
@@ -68,7 +68,8 @@ def evaluate(pairs: Sequence[ScenePair], methods: Sequence[NamedMethod], seed: i
 
 
 def write_results(out: Path, pairs: Sequence[ScenePair], scores: Sequence[PairScore],
-                  methods: Sequence[NamedMethod], config: dict, command: str) -> list[Path]:
+                  methods: Sequence[NamedMethod], config: dict, command: str,
+                  references: Sequence[ReferenceScore] = ()) -> list[Path]:
     """The markdown table, the JSON and the figures; returns the files written."""
     figures_dir = out / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
@@ -94,11 +95,11 @@ def write_results(out: Path, pairs: Sequence[ScenePair], scores: Sequence[PairSc
         + ", ".join(f"{k} {v}" for k, v in config["pairs_built"].items()) + ".",
         f"Machine: {config['machine']}; total wall time {config['wall_time_s']:.0f} s.", ""])
     md = markdown_report(scores, names, header, notes,
-                         [str(p.relative_to(out)) for p in written])
+                         [str(p.relative_to(out)) for p in written], references)
     md_path = out / "evaluation.md"
     md_path.write_text(md, encoding="utf-8")
     json_path = out / "evaluation.json"
-    write_json_atomic(json_path, json_report(scores, names, config))
+    write_json_atomic(json_path, json_report(scores, names, config, references))
     return [md_path, json_path, *written]
 
 
@@ -113,6 +114,7 @@ def run(rooms: Sequence[Scene], library: ShapeLibrary, counts: dict[str, int],
         print(f"[evaluate] {len(pairs)} pairs built in {time.perf_counter() - started:.1f} s",
               file=log, flush=True)
     scores = evaluate(pairs, methods, seed, log)
+    references = [r for r in map(placement_reference, pairs) if r is not None]
     built = {tag: sum(p.tag == tag for p in pairs) for tag in counts}
     points = sorted({int(np.sum(p.eval_owner == k)) for p in pairs for k in range(len(p.roi_ids))})
     config = {
@@ -139,10 +141,16 @@ def run(rooms: Sequence[Scene], library: ShapeLibrary, counts: dict[str, int],
             "group's labels (must be unmappable).",
             "Chamfer accuracy is group-level: landing on a same-label copy (a decoy) counts as a "
             "hit; PCP tells the true group from the copy.",
+            "Yardstick (italic row): every RoI point sent to the same place of its ground-truth "
+            "counterpart's canonical box frame (the counterpart's nearest point there). It knows "
+            "the matches and box frames, so it is not a method; it is what a perfect "
+            "object-level placement scores, because the pseudo ground truth pairs two different "
+            "shapes one-to-one (Hungarian) and so sends some points farther than alpha from "
+            "their canonical place.",
         ],
     }
     config["notes"] = [n for n in config["notes"] if n]
-    return write_results(out, pairs, scores, methods, config, command)
+    return write_results(out, pairs, scores, methods, config, command, references)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

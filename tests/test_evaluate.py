@@ -7,6 +7,7 @@ import pytest
 from core.evaluate import main, run
 from core.evaluation.harness import PairScore
 from core.evaluation.methods import build_methods, validity_accuracy, without_semantics
+from core.evaluation.report import REFERENCE_NAME
 from core.field import load_field
 from core.preset import load_preset
 from core.rooms import generate_room
@@ -39,6 +40,10 @@ def test_writes_table_json_and_figures(results):
     for m in methods:
         assert f"| {m.name} |" in md
     assert "PCP 0.25" in md and "Chamfer acc. 0.15" in md and "Sym. PCP 0.25" in md
+    # the yardstick closes the PCP tables (paper, hard, by variation, both symmetric ones),
+    # never in bold: it is not a method
+    yard = [line for line in md.splitlines() if line.startswith(f"| {REFERENCE_NAME} |")]
+    assert len(yard) == 5 and not any("**" in line.replace(REFERENCE_NAME, "") for line in yard)
 
 
 def test_json_holds_tables_and_pair_records(results):
@@ -54,6 +59,10 @@ def test_json_holds_tables_and_pair_records(results):
         for v in (*row["pcp"].values(), *row["chamfer_accuracy"].values()):
             assert 0.0 <= v <= 1.0
         assert row["median_time_s"] > 0
+    # the yardstick on the pairs with point ground truth (paper and decoy here)
+    assert data["reference"]["procedural"]["pairs"] == 1 and data["reference"]["group"] is None
+    assert {r["tag"] for r in data["reference_pairs"]} == {"paper", "decoy"}
+    assert 0.0 < data["reference"]["hard"]["pcp"]["0.25"] <= 1.0
     # group-level pairs have no point ground truth: PCP is not defined there
     assert all(v is None for r in data["tables"]["group"] for v in r["pcp"].values())
     # the unmappable pairs are scored by status alone

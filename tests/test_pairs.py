@@ -1,11 +1,14 @@
 """Evaluation pairs (supplement C.3 and the hard set) on hand-built rooms of library shapes."""
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from core.evaluation.harness import placement_reference
 from core.evaluation.pairs import (GROUP, HARD, PROCEDURAL, FloorGrid, LibraryReshape, PairRecipe,
-                                   box_symmetries, build_pairs, finish_reference, inside_polygon,
+                                   box_symmetries, build_pairs, canonical_placement,
+                                   finish_reference, inside_polygon,
                                    most_similar_room, perturb_context, planar_motion,
                                    pseudo_ground_truth, select_group, support_of, transformed)
 from core.labels import normalise_label
@@ -124,6 +127,35 @@ def test_pseudo_ground_truth_of_a_moved_copy_is_the_motion():
     assert np.allclose(gt[0], expected)
     # the other alternatives are the box's symmetric images: a table turned by 180 degrees
     assert not np.allclose(gt[1], expected)
+
+
+def test_canonical_placement_of_a_moved_copy_is_the_motion_and_nan_without_a_counterpart():
+    bed = put("bed", "bed", (1.6, 2.0, 0.6), (1.0, 1.0), yaw=0.3)
+    stand = put("ns", "nightstand", (0.5, 0.45, 0.55), (2.2, 0.3), seed=2)
+    G = planar_motion(-0.8, np.array([1.0, 2.0, 0.0]), mirror=True)
+    target, reference = Scene((bed, stand)), Scene((transformed(bed, G, "B"),))
+    points = np.concatenate([bed.points[:50], stand.points[:20]])
+    owner = np.repeat([0, 1], [50, 20])
+    placed = canonical_placement(target, ("bed", "ns"), reference, {"bed": "B", "ns": None},
+                                 points, owner)
+    assert np.allclose(placed[:50], bed.points[:50] @ G[:3, :3].T + G[:3, 3])
+    assert np.isnan(placed[50:]).all()
+
+
+def test_placement_yardstick_is_perfect_for_same_shapes_and_lower_for_reshaped_ones(pairs):
+    same = [p for p in pairs if p.ground_truth is not None]
+    refs = [placement_reference(p) for p in same]
+    assert all(r is not None and 0.0 <= r.pcp[0.25] <= r.pcp_symmetric[0.25] <= 1.0 for r in refs)
+    assert all(r.pcp[0.25] <= r.pcp[0.5] for r in refs)
+    # reshaped counterparts: the one-to-one ground truth strays from the canonical place
+    assert min(r.pcp[0.25] for r in refs) < 0.95
+    assert placement_reference(by_tag(pairs, "common")[0]) is None      # no point ground truth
+    bed = put("bed", "bed", (1.6, 2.0, 0.6), (1.0, 1.0), yaw=0.3)
+    moved = transformed(bed, planar_motion(2.0, np.array([4.0, 1.0, 0.0])), "B")
+    copy = replace(same[0], target=Scene((bed,)), reference=Scene((moved,)), roi_ids=("bed",),
+                   matches={"bed": "B"}, eval_points=bed.points, eval_owner=np.zeros(400, int),
+                   ground_truth=pseudo_ground_truth(bed, bed.points, moved))
+    assert placement_reference(copy).pcp == {0.25: 1.0, 0.5: 1.0}
 
 
 def test_box_symmetries_depend_on_the_footprint():

@@ -12,6 +12,10 @@ the best map at the pair's evaluation points and composes the metrics of
   method with the scenes swapped, its RoI being the reference objects of the
   ground-truth group match; missing maps either way score 0.
 * Chamfer accuracy on every pair (unmappable pairs by status).
+
+Beside the methods, ``placement_reference`` scores a yardstick on the pairs
+with point ground truth: every point sent to the same place of its
+ground-truth counterpart's canonical box frame (``pairs.canonical_placement``).
 """
 from __future__ import annotations
 
@@ -27,7 +31,7 @@ from ..labels import normalise_label
 from ..scene import Scene
 from .metrics import (ReferenceObject, bijectivity_pcp, chamfer_accuracy, pcp, semantic_chamfer,
                       symmetric_pcp)
-from .pairs import ScenePair
+from .pairs import ScenePair, canonical_placement
 
 PCP_ALPHAS = (0.25, 0.5)
 CHAMFER_ALPHAS = (0.15, 0.20)
@@ -82,6 +86,37 @@ class PairScore:
                 "chamfer": round(self.chamfer, 4) if finite else None,
                 "label_mismatch": self.chamfer is not None and not finite,
                 "chamfer_accuracy": keyed(self.chamfer_accuracy), "matches": self.matches}
+
+
+@dataclass(frozen=True)
+class ReferenceScore:
+    """PCP of the canonical placement on one pair: what a perfect object-level map scores."""
+
+    pair: str
+    family: str
+    tag: str
+    pcp: dict[float, float]
+    pcp_symmetric: dict[float, float]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"pair": self.pair, "family": self.family, "tag": self.tag,
+                "pcp": {f"{k:g}": round(v, 4) for k, v in self.pcp.items()},
+                "pcp_symmetric": {f"{k:g}": round(v, 4) for k, v in self.pcp_symmetric.items()}}
+
+
+def placement_reference(pair: ScenePair) -> ReferenceScore | None:
+    """The canonical placement scored like a method's map; None without point ground truth."""
+    with_match = [k for k, oid in enumerate(pair.roi_ids) if pair.matches.get(oid) is not None]
+    rows = np.isin(pair.eval_owner, with_match)
+    if pair.ground_truth is None or not rows.any():
+        return None
+    placed = canonical_placement(pair.target, pair.roi_ids, pair.reference, pair.matches,
+                                 pair.eval_points, pair.eval_owner)[rows]
+    gt = pair.ground_truth[:, rows]
+    return ReferenceScore(pair.name, pair.family, pair.tag,
+                          {a: pcp(placed, gt[0], a) for a in PCP_ALPHAS},
+                          {a: symmetric_pcp(placed, gt, pair.eval_owner[rows], a)
+                           for a in PCP_ALPHAS})
 
 
 def _best_map_points(est: Estimate, points: np.ndarray) -> np.ndarray | None:

@@ -46,7 +46,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.ndimage import binary_erosion, distance_transform_edt
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 from scipy.spatial.distance import cdist
 
 from ..labels import normalise_label
@@ -476,6 +476,30 @@ def ground_truth_for(target: Scene, roi_ids: Sequence[str], reference: Scene,
         gt[:, sel] = pseudo_ground_truth(target.get(oid), eval_points[sel],
                                          reference.get(matches[oid]))
     return gt
+
+
+def canonical_placement(target: Scene, roi_ids: Sequence[str], reference: Scene,
+                        matches: dict[str, str | None], eval_points: np.ndarray,
+                        eval_owner: np.ndarray) -> np.ndarray:
+    """Each evaluation point sent to the same place of its counterpart's canonical box frame.
+
+    The image is the counterpart's point nearest to it in that frame (metres of
+    the target box, as for the pseudo ground truth); NaN for objects without a
+    counterpart. It knows the ground-truth matches and box frames, so it is not
+    a method but a yardstick: the best any object-level placement can do
+    against a ground truth that pairs two different shapes one-to-one.
+    """
+    out = np.full((len(eval_points), 3), np.nan)
+    for k, oid in enumerate(roi_ids):
+        if matches.get(oid) is None:
+            continue
+        sel = eval_owner == k
+        source, counterpart = target.get(oid), reference.get(matches[oid])
+        scale = box_size(object_pose(source))
+        u = canonical_metric(source, eval_points[sel], scale)
+        _, nearest = cKDTree(canonical_metric(counterpart, counterpart.points, scale)).query(u)
+        out[sel] = counterpart.points[nearest]
+    return out
 
 
 # ----------------------------------------------------------------------------------------

@@ -5,6 +5,9 @@ Chamfer accuracy@{0.15, 0.20} and the median wall time per pair (one forward
 estimate). Each metric is the mean over the pairs of a set where it is
 defined (PCP needs point ground truth, Bi-PCP a common group); "—" marks a
 metric a set does not have. The symmetry-lenient PCP has a table of its own.
+Under the PCP columns an italic last row gives the yardstick of
+``harness.placement_reference`` (the canonical placement on the true
+counterpart): it is not a method and takes no part in the bold "best".
 Figures are top-down views (x-y plane): the target room with the RoI points,
 the reference room with the ground truth, and each method's mapped points.
 matplotlib is imported only by the figure functions (it is a development
@@ -18,10 +21,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .harness import CHAMFER_ALPHAS, PCP_ALPHAS, PairScore
+from .harness import CHAMFER_ALPHAS, PCP_ALPHAS, PairScore, ReferenceScore
 from .pairs import GROUP, HARD, HARD_TAGS, PROCEDURAL, ScenePair
 
 REPORT_FORMAT = "scene-analogy.evaluation/1"
+REFERENCE_NAME = "*Same canonical place on the true counterpart (yardstick, not a method)*"
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,19 @@ def table_rows(scores: Sequence[PairScore], methods: Sequence[str],
     return rows
 
 
+def reference_row(references: Sequence[ReferenceScore],
+                  selects: Callable[[PairScore], bool]) -> TableRow | None:
+    """The yardstick's means over the selected pairs (PCP only); None where it has none."""
+    mine = [r for r in references if selects(r)]
+    if not mine:
+        return None
+    none = {a: None for a in PCP_ALPHAS}
+    return TableRow(REFERENCE_NAME, len(mine),
+                    {a: _mean([r.pcp[a] for r in mine]) for a in PCP_ALPHAS},
+                    {a: _mean([r.pcp_symmetric[a] for r in mine]) for a in PCP_ALPHAS},
+                    none, {a: None for a in CHAMFER_ALPHAS}, None)
+
+
 def _cell(v: float | None, best: bool = False) -> str:
     if v is None:
         return "—"
@@ -100,8 +117,9 @@ def _best(rows: list[TableRow], get: Callable[[TableRow], float | None]) -> floa
     return max(vals) if vals else None
 
 
-def markdown_table(rows: list[TableRow], symmetric: bool = False) -> str:
-    """Table 1 layout; the best value of each column in bold."""
+def markdown_table(rows: list[TableRow], symmetric: bool = False,
+                   reference: TableRow | None = None) -> str:
+    """Table 1 layout; the best value of each column in bold; the yardstick row last."""
     field = "pcp_symmetric" if symmetric else "pcp"
     pcp_name = "Sym. PCP" if symmetric else "PCP"
     getters: list[tuple[str, Callable[[TableRow], float | None]]] = []
@@ -117,18 +135,21 @@ def markdown_table(rows: list[TableRow], symmetric: bool = False) -> str:
         head.append("median s / pair")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     bests = [_best(rows, g) for _, g in getters]
-    for r in rows:
+    for r in rows + ([reference] if reference is not None else []):
+        ranked = r is not reference
         cells = [r.method, str(r.pairs)]
-        cells += [_cell(g(r), best=b is not None and g(r) is not None and abs(g(r) - b) < 1e-9)
-                  for (_, g), b in zip(getters, bests)]
+        cells += [_cell(g(r), best=ranked and b is not None and g(r) is not None
+                        and abs(g(r) - b) < 1e-9) for (_, g), b in zip(getters, bests)]
         if not symmetric:
             cells.append("—" if r.median_time_s is None else f"{r.median_time_s:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def hard_by_tag_table(scores: Sequence[PairScore], methods: Sequence[str]) -> str:
-    """PCP@0.25 and Chamfer accuracy@0.15 per hard variation (near-miss: accuracy only)."""
+def hard_by_tag_table(scores: Sequence[PairScore], methods: Sequence[str],
+                      references: Sequence[ReferenceScore] = ()) -> str:
+    """PCP@0.25 and Chamfer accuracy@0.15 per hard variation (near-miss: accuracy only),
+    and the yardstick's PCP@0.25 as the last row."""
     head = ["Method"] + [f"{t} {m}" for t in HARD_TAGS for m in ("PCP 0.25", "CA 0.15")
                          if not (t == "near-miss" and m.startswith("PCP"))]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -141,6 +162,14 @@ def hard_by_tag_table(scores: Sequence[PairScore], methods: Sequence[str]) -> st
                 cells.append(_cell(r.pcp[0.25] if r else None))
             cells.append(_cell(r.chamfer_accuracy[0.15] if r else None))
         lines.append("| " + " | ".join(cells) + " |")
+    if any(r.family == HARD for r in references):
+        cells = [REFERENCE_NAME]
+        for t in HARD_TAGS:
+            r = reference_row(references, lambda s, t=t: s.family == HARD and s.tag == t)
+            if t != "near-miss":
+                cells.append(_cell(r.pcp[0.25] if r else None))
+            cells.append("—")
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -149,21 +178,24 @@ def build_tables(scores: Sequence[PairScore], methods: Sequence[str]) -> dict[st
 
 
 def markdown_report(scores: Sequence[PairScore], methods: Sequence[str], header: str,
-                    notes: Sequence[str], figures: Sequence[str]) -> str:
+                    notes: Sequence[str], figures: Sequence[str],
+                    references: Sequence[ReferenceScore] = ()) -> str:
     tables = build_tables(scores, methods)
     parts = [header]
     for es in EVAL_SETS[:3]:
         rows = tables[es.key]
         if not rows:
             continue
-        parts += [f"## {es.title}: {rows[0].pairs} pairs", "", markdown_table(rows), ""]
+        parts += [f"## {es.title}: {rows[0].pairs} pairs", "",
+                  markdown_table(rows, reference=reference_row(references, es.selects)), ""]
     if any(s.family == HARD for s in scores):
-        parts += ["## Hard set by variation", "", hard_by_tag_table(scores, methods), ""]
+        parts += ["## Hard set by variation", "", hard_by_tag_table(scores, methods, references), ""]
     parts += ["## Symmetry-lenient PCP (reported beside PCP, never instead)", ""]
     for es in (EVAL_SETS[0], EVAL_SETS[2]):
         rows = tables[es.key]
         if rows:
-            parts += [f"{es.title}:", "", markdown_table(rows, symmetric=True), ""]
+            parts += [f"{es.title}:", "", markdown_table(
+                rows, symmetric=True, reference=reference_row(references, es.selects)), ""]
     if notes:
         parts += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     if figures:
@@ -172,11 +204,14 @@ def markdown_report(scores: Sequence[PairScore], methods: Sequence[str], header:
 
 
 def json_report(scores: Sequence[PairScore], methods: Sequence[str],
-                config: dict[str, Any]) -> dict[str, Any]:
+                config: dict[str, Any], references: Sequence[ReferenceScore] = ()) -> dict[str, Any]:
     tables = build_tables(scores, methods)
+    yardstick = {es.key: reference_row(references, es.selects) for es in EVAL_SETS}
     return {"format": REPORT_FORMAT, "config": config,
             "tables": {k: [r.to_json() for r in rows] for k, rows in tables.items()},
-            "pairs": [s.to_json() for s in scores]}
+            "reference": {k: None if r is None else r.to_json() for k, r in yardstick.items()},
+            "pairs": [s.to_json() for s in scores],
+            "reference_pairs": [r.to_json() for r in references]}
 
 
 # ----------------------------------------------------------------------------------------
