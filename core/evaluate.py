@@ -146,7 +146,8 @@ def run(rooms: Sequence[Scene], library: ShapeLibrary, counts: dict[str, int],
             "the matches and box frames, so it is not a method; it is what a perfect "
             "object-level placement scores, because the pseudo ground truth pairs two different "
             "shapes one-to-one (Hungarian) and so sends some points farther than alpha from "
-            "their canonical place.",
+            "their canonical place. Its pairs column counts the pairs with point ground truth: "
+            "the methods' PCP columns average the same pairs.",
         ],
     }
     config["notes"] = [n for n in config["notes"] if n]

@@ -28,13 +28,17 @@ REPORT_FORMAT = "scene-analogy.evaluation/1"
 REFERENCE_NAME = "*Same canonical place on the true counterpart (yardstick, not a method)*"
 
 
+Scored = PairScore | ReferenceScore
+"""A record of one pair, by a method or by the yardstick: both carry ``family`` and ``tag``."""
+
+
 @dataclass(frozen=True)
 class EvalSet:
     """A named subset of the pairs, reported as one table."""
 
     key: str
     title: str
-    selects: Callable[[PairScore], bool]
+    selects: Callable[[Scored], bool]
 
 
 EVAL_SETS: tuple[EvalSet, ...] = (
@@ -73,7 +77,7 @@ def _mean(values: list[float]) -> float | None:
 
 
 def table_rows(scores: Sequence[PairScore], methods: Sequence[str],
-               selects: Callable[[PairScore], bool]) -> list[TableRow]:
+               selects: Callable[[Scored], bool]) -> list[TableRow]:
     """One row per method: means over the selected pairs where each metric is defined."""
     rows = []
     for name in methods:
@@ -94,7 +98,7 @@ def table_rows(scores: Sequence[PairScore], methods: Sequence[str],
 
 
 def reference_row(references: Sequence[ReferenceScore],
-                  selects: Callable[[PairScore], bool]) -> TableRow | None:
+                  selects: Callable[[Scored], bool]) -> TableRow | None:
     """The yardstick's means over the selected pairs (PCP only); None where it has none."""
     mine = [r for r in references if selects(r)]
     if not mine:
