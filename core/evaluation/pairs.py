@@ -486,8 +486,9 @@ def canonical_placement(target: Scene, roi_ids: Sequence[str], reference: Scene,
     The image is the counterpart's point nearest to it in that frame (metres of
     the target box, as for the pseudo ground truth); NaN for objects without a
     counterpart. It knows the ground-truth matches and box frames, so it is not
-    a method but a yardstick: the best any object-level placement can do
-    against a ground truth that pairs two different shapes one-to-one.
+    a method but a yardstick: what a perfect object-level placement scores
+    against a ground truth that pairs two different shapes one-to-one (a
+    smooth map may land nearer some Hungarian partners, so it is no bound).
     """
     out = np.full((len(eval_points), 3), np.nan)
     for k, oid in enumerate(roi_ids):

@@ -103,11 +103,10 @@ def reference_row(references: Sequence[ReferenceScore],
     mine = [r for r in references if selects(r)]
     if not mine:
         return None
-    none = {a: None for a in PCP_ALPHAS}
     return TableRow(REFERENCE_NAME, len(mine),
                     {a: _mean([r.pcp[a] for r in mine]) for a in PCP_ALPHAS},
                     {a: _mean([r.pcp_symmetric[a] for r in mine]) for a in PCP_ALPHAS},
-                    none, {a: None for a in CHAMFER_ALPHAS}, None)
+                    {a: None for a in PCP_ALPHAS}, {a: None for a in CHAMFER_ALPHAS}, None)
 
 
 def _cell(v: float | None, best: bool = False) -> str:
