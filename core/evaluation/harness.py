@@ -104,19 +104,29 @@ class ReferenceScore:
                 "pcp_symmetric": {f"{k:g}": round(v, 4) for k, v in self.pcp_symmetric.items()}}
 
 
+def matched_objects(pair: ScenePair) -> tuple[list[int], np.ndarray]:
+    """Positions in the RoI of the objects with a ground-truth counterpart, and the
+    mask of their evaluation points (the points PCP and Bi-PCP are scored on)."""
+    with_match = [k for k, oid in enumerate(pair.roi_ids) if pair.matches.get(oid) is not None]
+    return with_match, np.isin(pair.eval_owner, with_match)
+
+
+def point_scores(pair: ScenePair, rows: np.ndarray, mapped: np.ndarray
+                 ) -> tuple[dict[float, float], dict[float, float]]:
+    """PCP and symmetry-lenient PCP of ``mapped``, the images of the evaluation points ``rows``."""
+    gt = pair.ground_truth[:, rows]
+    return ({a: pcp(mapped, gt[0], a) for a in PCP_ALPHAS},
+            {a: symmetric_pcp(mapped, gt, pair.eval_owner[rows], a) for a in PCP_ALPHAS})
+
+
 def placement_reference(pair: ScenePair) -> ReferenceScore | None:
     """The canonical placement scored like a method's map; None without point ground truth."""
-    with_match = [k for k, oid in enumerate(pair.roi_ids) if pair.matches.get(oid) is not None]
-    rows = np.isin(pair.eval_owner, with_match)
+    _, rows = matched_objects(pair)
     if pair.ground_truth is None or not rows.any():
         return None
     placed = canonical_placement(pair.target, pair.roi_ids, pair.reference, pair.matches,
-                                 pair.eval_points, pair.eval_owner)[rows]
-    gt = pair.ground_truth[:, rows]
-    return ReferenceScore(pair.name, pair.family, pair.tag,
-                          {a: pcp(placed, gt[0], a) for a in PCP_ALPHAS},
-                          {a: symmetric_pcp(placed, gt, pair.eval_owner[rows], a)
-                           for a in PCP_ALPHAS})
+                                 pair.eval_points, pair.eval_owner)
+    return ReferenceScore(pair.name, pair.family, pair.tag, *point_scores(pair, rows, placed[rows]))
 
 
 def _best_map_points(est: Estimate, points: np.ndarray) -> np.ndarray | None:
@@ -137,19 +147,15 @@ def score_pair(named: NamedMethod, pair: ScenePair, seed: int = 0,
                                 seed=seed)
     elapsed = time.perf_counter() - started
     mapped = _best_map_points(est, pair.eval_points)
-    with_match = [k for k, oid in enumerate(pair.roi_ids) if pair.matches.get(oid) is not None]
-    rows = np.isin(pair.eval_owner, with_match)
+    with_match, rows = matched_objects(pair)
 
     pcp_scores = sym_scores = None
     if pair.ground_truth is not None and rows.any():
-        gt = pair.ground_truth[:, rows]
         if mapped is None:
             pcp_scores = {a: 0.0 for a in PCP_ALPHAS}
             sym_scores = dict(pcp_scores)
         else:
-            pcp_scores = {a: pcp(mapped[rows], gt[0], a) for a in PCP_ALPHAS}
-            sym_scores = {a: symmetric_pcp(mapped[rows], gt, pair.eval_owner[rows], a)
-                          for a in PCP_ALPHAS}
+            pcp_scores, sym_scores = point_scores(pair, rows, mapped[rows])
 
     bi_scores = None
     if bijectivity and pair.mappable:
