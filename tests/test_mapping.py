@@ -14,7 +14,9 @@ from core.field.keypoint_features import KeypointFeatures
 from core.geometry.rigid import rotation_z
 from core.mapping.coarse_to_fine import (
     ContextTerm,
+    SURFACE_SLACK,
     InterpolatedField,
+    SurfaceTerm,
     affine_matrix,
     distinct_valid,
     relative_penalty,
@@ -253,6 +255,48 @@ def test_interpolated_field_gradient_matches_finite_differences():
         up, _ = interp.cost_and_gradient(y + step, target, with_gradient=False, idx=idx)
         down, _ = interp.cost_and_gradient(y - step, target, with_gradient=False, idx=idx)
         np.testing.assert_allclose(grad[:, axis], (up - down) / (2 * h), rtol=5e-3, atol=1e-4)
+
+
+def _surface_scene():
+    rng = np.random.default_rng(8)
+    objects = [box_object(f"{label}{i}", label, tuple(rng.uniform(0, 4, 2)), (0.6, 0.4, 0.7),
+                          float(rng.uniform(0, np.pi)), rng)
+               for i, label in enumerate(["table", "chair", "chair", "lamp"])]
+    return build_keypoint_scene(Scene(tuple(objects), None, "s"), 30)[0]
+
+
+def test_surface_term_matches_a_brute_force_nearest_same_class_keypoint():
+    kp = _surface_scene()
+    classes = np.repeat(kp.classes[kp.object_starts[[0, 1]]], 20)          # table, chair points
+    classes = np.concatenate([classes, [NUM_CLASSES - 1] * 5])            # a class the scene lacks
+    term = SurfaceTerm.of(kp, classes, beta=2.0, cap=1.0)
+    rng = np.random.default_rng(9)
+    y = rng.uniform(-0.5, 4.5, (2 * len(classes), 3))                     # two candidates
+    cost, grad = term.cost_and_gradient(y)
+    for m, c in enumerate(np.tile(classes, 2)):
+        same = kp.points[(kp.classes == c) & kp.object_mask]
+        d = np.linalg.norm(same - y[m], axis=1) if len(same) else np.array([np.inf])
+        assert cost[m] == pytest.approx(2.0 * min(d.min(), 1.0))
+        if d.min() < 1.0:
+            np.testing.assert_allclose(grad[m], 2.0 * (y[m] - same[d.argmin()]) / d.min())
+        else:
+            assert not np.any(grad[m])
+
+
+def test_surface_term_reuses_its_search_while_points_move_less_than_the_slack():
+    kp = _surface_scene()
+    classes = np.repeat(kp.classes[kp.object_starts[[0, 1, 3]]], 15)
+    term = SurfaceTerm.of(kp, classes, beta=2.0, cap=1.0)
+    rng = np.random.default_rng(10)
+    y = rng.uniform(0, 4, (len(classes), 3))
+    near = term.candidates(y)
+    step = rng.normal(size=y.shape)
+    moved = y + 0.02 * step / np.linalg.norm(step, axis=1, keepdims=True)   # 2 cm << slack
+    assert SURFACE_SLACK > 0.02
+    reused, reused_grad = term.cost_and_gradient(moved, near)
+    fresh, fresh_grad = term.cost_and_gradient(moved)
+    np.testing.assert_allclose(reused, fresh)
+    np.testing.assert_allclose(reused_grad, fresh_grad)
 
 
 # ----------------------------------------------------------------------------------------

@@ -149,6 +149,10 @@ class InterpolatedField:
         return c.astype(np.float64), grad
 
 
+SURFACE_CANDIDATES = 4  # same-class keypoints kept per point between searches
+SURFACE_SLACK = 0.25    # metres a point may move between searches (NEIGHBOUR_REFRESH steps)
+
+
 @dataclass(frozen=True)
 class SurfaceTerm:
     """Distance from a mapped RoI point to the nearest reference keypoint of its own class.
@@ -157,10 +161,18 @@ class SurfaceTerm:
     metre, capped at ``cap``): it pins the map onto same-label surfaces where the
     descriptors alone leave it a few centimetres loose. Not in the paper; the
     preset's ``surface_weight`` = 0 turns it off.
+
+    Like the interpolation's neighbours, the search can be reused for a few
+    optimisation steps: ``candidates`` keeps each point's ``SURFACE_CANDIDATES``
+    nearest same-class keypoints within ``cap + SURFACE_SLACK``, and the cost takes
+    the nearest of them at the point's current position (exact when searched at
+    that position).
     """
 
-    trees: dict[int, cKDTree]
-    points: dict[int, np.ndarray]
+    points: np.ndarray              # (P, 3) reference keypoints of the RoI's classes, on objects
+    members: dict[int, np.ndarray]  # class -> its rows of ``points``
+    trees: dict[int, cKDTree]       # class -> tree over its rows
+    classes: np.ndarray             # (N,) class of each RoI point
     beta: float
     cap: float
 
@@ -168,24 +180,56 @@ class SurfaceTerm:
     def of(cls, reference: KeypointScene, classes: np.ndarray, beta: float, cap: float) -> "SurfaceTerm":
         """The term for RoI points of ``classes`` (a class the reference lacks costs the cap)."""
         on_objects = reference.classes[reference.object_mask]
-        pts = {int(c): reference.points[(reference.classes == c) & reference.object_mask]
-               for c in np.intersect1d(np.unique(classes), on_objects)}
-        return cls({c: cKDTree(p) for c, p in pts.items()}, pts, beta, cap)
+        shared = np.intersect1d(np.unique(classes), on_objects)
+        rows = {int(c): np.flatnonzero((reference.classes == c) & reference.object_mask) for c in shared}
+        order = np.concatenate([rows[c] for c in rows]) if rows else np.zeros(0, dtype=int)
+        starts = np.cumsum([0] + [len(r) for r in rows.values()])
+        members = {c: np.arange(starts[i], starts[i + 1]) for i, c in enumerate(rows)}
+        points = reference.points[order].reshape(-1, 3)
+        return cls(points, members, {c: cKDTree(points[m]) for c, m in members.items()},
+                   np.asarray(classes), beta, cap)
 
-    def cost_and_gradient(self, y: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        cost = np.full(len(y), self.beta * self.cap)
-        grad = np.zeros_like(y)
+    def candidates(self, y: np.ndarray) -> np.ndarray:
+        """(M, SURFACE_CANDIDATES) rows of ``points`` near each of the (M, 3) points (C
+        candidates of the N RoI points), -1 where there are fewer."""
+        classes = np.tile(self.classes, len(y) // max(len(self.classes), 1))
+        out = np.full((len(y), SURFACE_CANDIDATES), -1, dtype=np.int64)
         for c, tree in self.trees.items():
             sel = np.flatnonzero(classes == c)
             if len(sel) == 0:
                 continue
-            d, j = tree.query(y[sel], distance_upper_bound=self.cap)
-            near = np.isfinite(d)
-            rows = sel[near]
-            cost[rows] = self.beta * d[near]
-            diff = y[rows] - self.points[c][j[near]]
-            grad[rows] = self.beta * diff / np.maximum(d[near], 1e-9)[:, None]
+            k = min(SURFACE_CANDIDATES, tree.n)
+            d, j = tree.query(y[sel], k=k, distance_upper_bound=self.cap + SURFACE_SLACK)
+            j = j.reshape(len(sel), k)
+            out[sel, :k] = np.where(np.isfinite(d.reshape(len(sel), k)),
+                                    self.members[c][np.minimum(j, tree.n - 1)], -1)
+        return out
+
+    def cost_and_gradient(self, y: np.ndarray, near: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-point cost beta * min(d, cap) and its gradient, for (M, 3) points."""
+        if len(self.points) == 0:
+            return np.full(len(y), self.beta * self.cap), np.zeros_like(y)
+        near = self.candidates(y) if near is None else near
+        diff = y[:, None, :] - self.points[np.maximum(near, 0)]
+        d = np.sqrt(np.einsum("mkc,mkc->mk", diff, diff))
+        d[near < 0] = np.inf
+        best = np.argmin(d, axis=1)
+        rows = np.arange(len(y))
+        dist = d[rows, best]
+        within = dist < self.cap
+        cost = self.beta * np.where(within, dist, self.cap)
+        grad = np.where(within[:, None], self.beta * diff[rows, best]
+                        / np.maximum(dist, 1e-9)[:, None], 0.0)
         return cost, grad
+
+
+@dataclass(frozen=True)
+class CostNeighbours:
+    """The searches the cost reads for a set of points, reusable for a few steps."""
+
+    field: Neighbours
+    surface: np.ndarray | None      # SurfaceTerm.candidates, when the cost has the term
 
 
 @dataclass(frozen=True)
@@ -256,21 +300,24 @@ class MapCost:
 
     field: InterpolatedField
     features: np.ndarray            # (N, D) D_tgt at the RoI points
-    classes: np.ndarray             # (N,) class of each RoI point
     surface: SurfaceTerm | None = None
 
-    def nearest(self, y: np.ndarray) -> Neighbours:
-        return self.field.nearest(y.reshape(-1, 3))
+    def nearest(self, y: np.ndarray) -> CostNeighbours:
+        """The searches for warped RoI points y (C, N, 3), to pass to a few ``per_point`` calls."""
+        flat = y.reshape(-1, 3)
+        return CostNeighbours(self.field.nearest(flat),
+                              None if self.surface is None else self.surface.candidates(flat))
 
-    def per_point(self, y: np.ndarray, idx: Neighbours | None = None, with_gradient: bool = True
+    def per_point(self, y: np.ndarray, near: CostNeighbours | None = None, with_gradient: bool = True
                   ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Cost (C, N) and gradient (C, N, 3) for warped RoI points y (C, N, 3)."""
+        """Cost (C, N) and gradient (C, N, 3) for warped RoI points y (C, N, 3); ``near``
+        from ``nearest`` a few steps earlier, else searched at y."""
         c, n = y.shape[:2]
         flat = y.reshape(-1, 3)
         cost, grad = self.field.cost_and_gradient(flat, self.features, with_gradient=with_gradient,
-                                                  idx=idx)
+                                                  idx=None if near is None else near.field)
         if self.surface is not None:
-            s_cost, s_grad = self.surface.cost_and_gradient(flat, np.tile(self.classes, c))
+            s_cost, s_grad = self.surface.cost_and_gradient(flat, None if near is None else near.surface)
             cost = cost + s_cost
             grad = None if grad is None else grad + s_grad
         return cost.reshape(c, n), None if grad is None else grad.reshape(c, n, 3)
@@ -455,9 +502,9 @@ NEIGHBOUR_REFRESH = 4   # optimisation steps between kNN searches (points move m
 
 
 def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
-                      idx: Neighbours | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      near: CostNeighbours | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean cost per candidate and its gradient per point, y: (C, N, 3)."""
-    cost, grad = cost_fn.per_point(y, idx)
+    cost, grad = cost_fn.per_point(y, near)
     norm = weight.sum(axis=1, keepdims=True)
     return (cost * weight).sum(axis=1) / norm[:, 0], grad * (weight / norm)[:, :, None]
 
@@ -477,7 +524,7 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
     m = np.ones((len(yaw), 3))
     m[:, 0] = np.where(cands.mirror, -1.0, 1.0)
     lo, hi = preset.scale_bounds
-    idx = None
+    near = None
     for step in range(preset.refine_steps):
         if step % 10 == 0:
             check()
@@ -485,8 +532,8 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         A = R * (sigma * m)[:, None, :]
         y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
         if step % NEIGHBOUR_REFRESH == 0:
-            idx = cost_fn.nearest(y)
-        _, g = _masked_mean_cost(cost_fn, y, weight, idx)
+            near = cost_fn.nearest(y)
+        _, g = _masked_mean_cost(cost_fn, y, weight, near)
         dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
         dR = np.zeros_like(R)                                    # dR/dyaw
         dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
@@ -524,7 +571,7 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
     shift = np.zeros((len(base), n_obj, 3))
     opt_theta = Adam.like(theta, preset.object_lr_yaw)
     opt_shift = Adam.like(shift, preset.object_lr_translation)
-    idx = None
+    near = None
     y = base
     for step in range(preset.object_steps):
         if step % 10 == 0:
@@ -534,8 +581,8 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
                            rel[..., 2]], axis=2)
         y = centre[:, owner] + turned + shift[:, owner]
         if step % NEIGHBOUR_REFRESH == 0:
-            idx = cost_fn.nearest(y)
-        _, g = _masked_mean_cost(cost_fn, y, weight, idx)
+            near = cost_fn.nearest(y)
+        _, g = _masked_mean_cost(cost_fn, y, weight, near)
         d_turned = np.stack([-s * rel[..., 0] - c * rel[..., 1], c * rel[..., 0] - s * rel[..., 1]], axis=2)
         g_theta = np.einsum("cn,nk->ck", np.sum(g[..., :2] * d_turned, axis=2), onehot)
         g_shift = np.einsum("cni,nk->cki", g, onehot)
@@ -556,14 +603,14 @@ def optimise_displacements(base: np.ndarray, weight: np.ndarray, cost_fn: MapCos
     start = np.zeros_like(base) if start is None else start
     free = np.zeros_like(base)
     opt = Adam.like(free, preset.local_lr)
-    idx = None
+    near = None
     for step in range(preset.local_steps):
         if step % 10 == 0:
             check()
         y = base + start + free
         if step % NEIGHBOUR_REFRESH == 0:
-            idx = cost_fn.nearest(y)
-        _, g = _masked_mean_cost(cost_fn, y, weight, idx)
+            near = cost_fn.nearest(y)
+        _, g = _masked_mean_cost(cost_fn, y, weight, near)
         # per-point steps: the mean's 1/N factor would only rescale Adam's moments
         free = opt.step(free, g)
         norm = np.linalg.norm(free, axis=2, keepdims=True)
@@ -597,7 +644,7 @@ class MapProblem:
         classes = np.array([class_index(self.target.labels[self.roi[k]]) for k in self.roi_owner])
         surface = (SurfaceTerm.of(self.reference, classes, preset.surface_weight, preset.surface_cap)
                    if preset.surface_weight > 0 else None)
-        return MapCost(self.ref_field, self.roi_features, classes, surface)
+        return MapCost(self.ref_field, self.roi_features, surface)
 
     def context(self, preset: Preset) -> ContextTerm:
         term = ContextTerm.around(self.target, self.roi, self.reference, preset.context_radius,
