@@ -9,6 +9,7 @@ from core.geometry.polygon import (
     convex_ring,
     floor_height,
     floor_ring,
+    hull_candidates,
     in_convex_hull,
     is_simple,
     points_in_polygon,
@@ -169,6 +170,25 @@ def test_rectangle_corners_and_convex_ring():
     ring = convex_ring(np.vstack([corners, corners.mean(axis=0)]))
     assert len(ring) == 4 and is_simple(ring)
     assert convex_ring(np.array([[0.0, 0.0], [1.0, 1.0]])) is None
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_hull_candidates_keep_every_hull_vertex_and_drop_the_interior(seed):
+    rng = np.random.default_rng(seed)
+    xy = rng.normal(size=(int(rng.integers(16, 3000)), 2)) * rng.uniform(0.01, 100) + rng.uniform(-1e3, 1e3, 2)
+    if seed % 3 == 0:
+        xy = np.round(xy, 1)                                   # duplicates and collinear runs
+    kept = hull_candidates(xy)
+    assert {tuple(p) for p in convex_ring(kept).tolist()} == {tuple(p) for p in convex_ring(xy).tolist()}
+    assert {tuple(p) for p in kept.tolist()} <= {tuple(p) for p in xy.tolist()}
+    assert len(kept) < len(xy) / 2
+
+
+def test_hull_candidates_keep_degenerate_sets_whole():
+    line = np.stack([np.linspace(0, 5, 40), np.linspace(1, 2, 40)], axis=1)
+    assert np.array_equal(hull_candidates(line), line)
+    few = np.random.default_rng(0).normal(size=(10, 2))
+    assert np.array_equal(hull_candidates(few), few)
 
 
 def test_stands_on_needs_contact_and_the_centre_above_the_footprint():

@@ -59,6 +59,33 @@ def convex_ring(xy: np.ndarray) -> np.ndarray | None:
         return None
 
 
+_OCTAGON = np.array([[np.cos(a), np.sin(a)] for a in np.arange(8) * np.pi / 4])
+
+
+def hull_candidates(xy: np.ndarray) -> np.ndarray:
+    """The (N, 2) points that can be vertices of their 2-D convex hull, in input order.
+
+    Drops the points strictly inside the polygon of the extreme points in eight
+    directions (Akl and Toussaint's throw-away step): that polygon lies inside the
+    hull, so what it contains cannot be a hull vertex. A room's footprint of
+    hundreds of thousands of points keeps the few near its boundary, and sorting
+    and Qhull see only those; Qhull has no such pre-filter to call.
+    """
+    if len(xy) < 16:
+        return xy
+    xt = np.ascontiguousarray(xy.T)
+    ring = xy[np.argmax(_OCTAGON @ xt, axis=1)]
+    ring = ring[np.any(ring != np.roll(ring, 1, axis=0), axis=1)]
+    if len(ring) < 3:
+        return xy
+    edge = np.roll(ring, -1, axis=0) - ring
+    left = np.stack([-edge[:, 1], edge[:, 0]], axis=1)       # inward normals (ring is counter-clockwise)
+    scale = np.abs(ring).max() + np.abs(edge).max()
+    margin = left @ xt
+    margin -= np.einsum("ij,ij->i", left, ring)[:, None]
+    return xy[~np.logical_and.reduce(margin > 1e-9 * scale * scale, axis=0)]
+
+
 def stands_on(upper: np.ndarray, lower: np.ndarray, tolerance: float) -> bool:
     """Whether the points ``upper`` stand on the points ``lower``.
 

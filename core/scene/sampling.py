@@ -13,6 +13,8 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ..geometry.polygon import hull_candidates
+
 KEYPOINT_BUDGET = 50          # keypoints per object (supp. A.1)
 SURFACE_SAMPLES = 10_000      # uniform surface samples FPS chooses from (supp. A.1)
 FLAT_PADDING = 0.05           # metres added on each side of a flat derived room
@@ -212,15 +214,17 @@ def unique_rows(a: np.ndarray) -> np.ndarray:
 
 
 def _footprint_ring(xy: np.ndarray) -> np.ndarray:
-    """Counter-clockwise 2-D convex hull of ``xy``; the bounding rectangle when it has no area."""
-    distinct = unique_rows(xy)
+    """Counter-clockwise 2-D convex hull of ``xy`` from its lowest (x, then y) vertex; the
+    bounding rectangle when it has no area."""
+    distinct = unique_rows(hull_candidates(xy))
     if len(distinct) >= 3:
         try:
             hull = ConvexHull(distinct)
         except QhullError:   # all points on one line
             hull = None
         if hull is not None and hull.volume > _FLAT_EXTENT ** 2:
-            return distinct[hull.vertices]
+            ring = distinct[hull.vertices]
+            return np.roll(ring, -int(np.lexsort(ring.T[::-1])[0]), axis=0)
     return _bounding_ring(distinct)
 
 
