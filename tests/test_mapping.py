@@ -23,7 +23,7 @@ from core.mapping.coarse_to_fine import (
 )
 from core.mapping.scenemap import SceneMap
 from core.mapping.selection import preferred_order
-from core.mapping.walls import WallTerm
+from core.mapping.walls import WallTerm, capped_wall_distance, wall_distance
 from core.preset import load_preset
 from core.scene.keypoints import build_keypoint_scene
 from core.scene.labels import NUM_CLASSES
@@ -429,6 +429,18 @@ def test_wall_term_tells_a_counter_from_its_half_turn():
     identity, turned = term.penalty(A, b)
     assert identity == pytest.approx(0.0, abs=1e-12) and turned > 0.2
     assert np.all(dataclasses.replace(term, weight=0.0).penalty(A, b) == 0.0)
+
+
+def test_capped_wall_distance_measures_only_walls_within_reach_and_agrees_with_all():
+    """A floor of many walls: culled by bounding boxes, the same capped distances."""
+    rng = np.random.default_rng(5)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, 60))
+    ring = np.c_[np.cos(angles), np.sin(angles)] * rng.uniform(8, 12, (60, 1))
+    segments = np.stack([ring, np.roll(ring, -1, axis=0)], axis=1)
+    centres = rng.uniform(-11, 11, (40, 1, 2))
+    y = centres + rng.normal(scale=0.5, size=(40, 30, 2))
+    np.testing.assert_allclose(capped_wall_distance(y, segments, 1.0),
+                               np.minimum(wall_distance(y, segments), 1.0))
 
 
 def test_context_is_measured_against_the_most_complete_candidates():

@@ -42,7 +42,9 @@ class FusedWeights:
     qkv0_bias: np.ndarray      # (3w,)
     qkv0_class: np.ndarray     # (classes, 3w): first layer's projection of each semantic embedding
     qkv0_cls: np.ndarray       # (3w,): first layer's projection of the [CLS] token
-    last_q: np.ndarray         # (w, w) last layer's query projection, transposed
+    qkv_w: tuple[np.ndarray, ...]   # per middle layer (1 .. L-2): its (3w, w) projection, query rows scaled
+    qkv_b: tuple[np.ndarray, ...]   # ... and its (3w,) bias
+    last_q: np.ndarray         # (w, w) last layer's query projection, transposed, scaled
     last_q_bias: np.ndarray    # (w,)
     last_k: np.ndarray         # (heads, w/heads, w) last layer's key projection per head
     last_v: np.ndarray         # (heads, w, w/heads) last layer's value projection per head, transposed
@@ -52,9 +54,17 @@ class FusedWeights:
     def of(cls, weights: "FieldWeights") -> "FusedWeights":
         a, cfg = weights.arrays, weights.config
         w, h, dd = cfg.width, cfg.heads, cfg.dist_dim
-        in_w, in_b = a["layer0.attn.in_w"], a["layer0.attn.in_b"]
-        last_w = a[f"layer{cfg.layers - 1}.attn.in_w"]
-        last_b = a[f"layer{cfg.layers - 1}.attn.in_b"]
+        # 1/sqrt(d_head) of the attention scores, folded into each layer's query rows
+        scale = np.ones((3 * w, 1))
+        scale[:w] = 1.0 / np.sqrt(w // h)
+
+        def scaled(i: int) -> tuple[np.ndarray, np.ndarray]:
+            p = f"layer{i}.attn."
+            return a[p + "in_w"] * scale, a[p + "in_b"] * scale[:, 0]
+
+        in_w, in_b = scaled(0)
+        last_w, last_b = scaled(cfg.layers - 1)
+        middle = [scaled(i) for i in range(1, cfg.layers - 1)]
 
         def f32(x: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(x, dtype=np.float32)
@@ -64,6 +74,7 @@ class FusedWeights:
                    qkv0_bias=f32(in_w[:, :dd] @ a["dist.b2"] + in_b),
                    qkv0_class=f32(a["sem.table"] @ in_w[:, dd:].T),
                    qkv0_cls=f32(in_w @ a["cls"] + in_b),
+                   qkv_w=tuple(f32(wi) for wi, _ in middle), qkv_b=tuple(f32(bi) for _, bi in middle),
                    last_q=f32(last_w[:w].T), last_q_bias=f32(last_b[:w]),
                    last_k=f32(last_w[w:2 * w].reshape(h, w // h, w)),
                    last_v=f32(last_w[2 * w:].reshape(h, w // h, w).transpose(0, 2, 1)),
@@ -72,11 +83,12 @@ class FusedWeights:
 
 def layer_norm(x: np.ndarray, w: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
     """LayerNorm over the last axis of (N, width) rows."""
-    d = x - x.mean(axis=-1, keepdims=True)
-    std = np.einsum("ij,ij->i", d, d)[:, None]
-    std *= np.float32(1.0 / x.shape[-1])
-    std += np.float32(eps)
-    d /= np.sqrt(std, out=std)
+    inv_n = np.float32(1.0 / x.shape[-1])
+    d = x - (np.einsum("ij->i", x) * inv_n)[:, None]
+    var = np.einsum("ij,ij->i", d, d)
+    var *= inv_n
+    var += np.float32(eps)
+    d *= (1.0 / np.sqrt(var, out=var))[:, None]
     d *= w
     d += b
     return d
@@ -159,7 +171,6 @@ def _last_layer(fused: FusedWeights, x: np.ndarray, key_bias: np.ndarray | None)
     q = cls @ fused.last_q
     q += fused.last_q_bias
     folded = np.matmul(q.reshape(n, heads, -1).transpose(1, 0, 2), fused.last_k)  # (H, Q, w)
-    folded *= np.float32(1.0 / np.sqrt(w // heads))
     scores = np.matmul(folded.transpose(1, 0, 2), x.transpose(0, 2, 1))          # (Q, H, T)
     if key_bias is not None:
         scores[:, :, 1:] += key_bias[:, None, :]
@@ -193,15 +204,13 @@ def forward(fused: FusedWeights, nb: "Neighbourhoods") -> np.ndarray:
     x = x.reshape(n * t, w)
     bias = (pair_bias(fused, nb, cfg.layers - 1)
             if cfg.pair_hidden and k and cfg.layers > 1 else None)
-    scale = np.float32(1.0 / np.sqrt(dh))
     for i in range(cfg.layers - 1):
         p = f"layer{i}."
         qkv = (_first_qkv(fused, hidden, nb.classes) if i == 0
-               else _linear(x, a[p + "attn.in_w"], a[p + "attn.in_b"]))
+               else _linear(x, fused.qkv_w[i - 1], fused.qkv_b[i - 1]))
         qkv = qkv.reshape(n, t, 3, heads, dh)
         scores = np.matmul(qkv[:, :, 1].transpose(2, 0, 1, 3),      # keys (H, Q, T, dh)
                            qkv[:, :, 0].transpose(2, 0, 3, 1))      # queries (H, Q, dh, T)
-        scores *= scale
         if bias is not None:
             scores[:, :, 1:, 1:] += bias[i * heads:(i + 1) * heads]
         if key_bias is not None:

@@ -189,17 +189,18 @@ class SurfaceTerm:
         return cls(points, members, {c: cKDTree(points[m]) for c, m in members.items()},
                    np.asarray(classes), beta, cap)
 
-    def candidates(self, y: np.ndarray) -> np.ndarray:
-        """(M, SURFACE_CANDIDATES) rows of ``points`` near each of the (M, 3) points (C
-        candidates of the N RoI points), -1 where there are fewer."""
+    def candidates(self, y: np.ndarray, count: int = SURFACE_CANDIDATES, slack: float = SURFACE_SLACK
+                   ) -> np.ndarray:
+        """(M, count) rows of ``points`` nearest to each of the (M, 3) points (C candidates
+        of the N RoI points) within ``cap + slack``, -1 where there are fewer."""
         classes = np.tile(self.classes, len(y) // max(len(self.classes), 1))
-        out = np.full((len(y), SURFACE_CANDIDATES), -1, dtype=np.int64)
+        out = np.full((len(y), count), -1, dtype=np.int64)
         for c, tree in self.trees.items():
             sel = np.flatnonzero(classes == c)
             if len(sel) == 0:
                 continue
-            k = min(SURFACE_CANDIDATES, tree.n)
-            d, j = tree.query(y[sel], k=k, distance_upper_bound=self.cap + SURFACE_SLACK)
+            k = min(count, tree.n)
+            d, j = tree.query(y[sel], k=k, distance_upper_bound=self.cap + slack)
             j = j.reshape(len(sel), k)
             out[sel, :k] = np.where(np.isfinite(d.reshape(len(sel), k)),
                                     self.members[c][np.minimum(j, tree.n - 1)], -1)
@@ -210,7 +211,7 @@ class SurfaceTerm:
         """Per-point cost beta * min(d, cap) and its gradient, for (M, 3) points."""
         if len(self.points) == 0:
             return np.full(len(y), self.beta * self.cap), np.zeros_like(y)
-        near = self.candidates(y) if near is None else near
+        near = self.candidates(y, 1, 0.0) if near is None else near
         diff = y[:, None, :] - self.points[np.maximum(near, 0)]
         d = np.sqrt(np.einsum("mkc,mkc->mk", diff, diff))
         d[near < 0] = np.inf
@@ -456,14 +457,19 @@ def match_objects(warped_centroids: np.ndarray, roi_labels: list[str],
     interchangeable), so a large reference costs no more than its relevant part.
     """
     out: list[int | None] = [None] * len(roi_labels)
-    roi = np.asarray(roi_labels, dtype=str)
-    ref = np.asarray(reference.labels, dtype=str)
-    cols = np.flatnonzero(np.isin(ref, roi))
-    if len(roi) == 0 or len(cols) == 0:
+    labels = list(dict.fromkeys(roi_labels))
+    groups = [reference.objects_by_label.get(label, np.zeros(0, dtype=np.int64)) for label in labels]
+    cols = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
+    if len(roi_labels) == 0 or len(cols) == 0:
         return out
-    cost = np.linalg.norm(warped_centroids[:, None, :] - reference.centroids[cols][None, :, :], axis=2)
-    cost = np.where(roi[:, None] == ref[cols][None, :], cost, UNMATCHABLE)
-    cost = np.hstack([cost, np.full((len(roi), len(roi)), UNMATCHABLE)])
+    code = np.repeat(np.arange(len(labels)), [len(g) for g in groups])
+    order = np.argsort(cols, kind="stable")
+    cols, code = cols[order], code[order]
+    roi_code = np.array([labels.index(label) for label in roi_labels])
+    diff = warped_centroids[:, None, :] - reference.centroids[cols][None, :, :]
+    cost = np.sqrt(np.einsum("rcx,rcx->rc", diff, diff))
+    cost = np.where(roi_code[:, None] == code[None, :], cost, UNMATCHABLE)
+    cost = np.hstack([cost, np.full((len(roi_labels), len(roi_labels)), UNMATCHABLE)])
     rows, chosen = linear_sum_assignment(cost)
     for r, c in zip(rows, chosen):
         if c < len(cols) and cost[r, c] <= threshold:
@@ -724,8 +730,8 @@ def inlier_bound(problem: MapProblem, cands: Candidates, threshold: float) -> np
     labels = [problem.target.labels[i] for i in problem.roi]
     count = np.zeros(len(cands.cost), dtype=np.int64)
     for label in set(labels):
-        same = [j for j, other in enumerate(problem.reference.labels) if other == label]
-        if not same:
+        same = problem.reference.objects_by_label.get(label)
+        if same is None:
             continue
         tree = cKDTree(problem.reference.centroids[same])
         for k in (k for k, other in enumerate(labels) if other == label):

@@ -45,6 +45,23 @@ def wall_distance(xy: np.ndarray, segments: np.ndarray) -> np.ndarray:
     return out
 
 
+def capped_wall_distance(y: np.ndarray, segments: np.ndarray, cap: float) -> np.ndarray:
+    """min(``wall_distance``, cap) of C sets of points (C, N, 2).
+
+    A segment is measured only for the sets whose bounding box comes within
+    ``cap`` of the segment's: the walls of a whole floor are many, and each set
+    of mapped RoI points stands near a few of them.
+    """
+    out = np.full(y.shape[:-1], float(cap))
+    low, high = y.min(axis=1) - cap, y.max(axis=1) + cap                # (C, 2)
+    seg_low, seg_high = segments.min(axis=1), segments.max(axis=1)      # (S, 2)
+    reach = np.all((low[:, None] <= seg_high[None]) & (seg_low[None] <= high[:, None]), axis=2)
+    for s in np.flatnonzero(reach.any(axis=0)):
+        rows = np.flatnonzero(reach[:, s])
+        out[rows] = np.minimum(out[rows], wall_distance(y[rows], segments[s:s + 1]))
+    return out
+
+
 @dataclass(frozen=True)
 class WallTerm:
     """Penalty of affine maps that change how near the walls the RoI points stand."""
@@ -66,5 +83,5 @@ class WallTerm:
         if self.weight == 0 or len(self.segments) == 0 or len(self.points) == 0:
             return np.zeros(len(A))
         y = np.einsum("cij,nj->cni", A[:, :2, :], self.points) + b[:, None, :2]
-        mapped = np.minimum(wall_distance(y, self.segments), self.cap)
+        mapped = capped_wall_distance(y, self.segments, self.cap)
         return self.weight * np.mean(np.abs(mapped - self.near[None]), axis=1) / self.cap

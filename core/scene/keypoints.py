@@ -80,6 +80,14 @@ class KeypointScene:
             out[i] = self.points_of(i).mean(axis=0)
         return out
 
+    @cached_property
+    def objects_by_label(self) -> dict[str, np.ndarray]:
+        """label -> the indices of its objects, ascending."""
+        out: dict[str, list[int]] = {}
+        for i, label in enumerate(self.labels):
+            out.setdefault(label, []).append(i)
+        return {label: np.array(index, dtype=np.int64) for label, index in out.items()}
+
     def points_of(self, index: int) -> np.ndarray:
         start, end = self.object_starts[index], self.object_starts[index + 1]
         return self.points[start:end]
