@@ -15,10 +15,14 @@ from core.geometry.rigid import rotation_z
 from core.mapping.coarse_to_fine import (
     ContextTerm,
     SURFACE_SLACK,
+    BestIterate,
+    Candidates,
     InterpolatedField,
+    MapCost,
     SurfaceTerm,
     affine_matrix,
     distinct_valid,
+    refine_affine,
     relative_penalty,
 )
 from core.mapping.scenemap import SceneMap
@@ -255,6 +259,34 @@ def test_interpolated_field_gradient_matches_finite_differences():
         up, _ = interp.cost_and_gradient(y + step, target, with_gradient=False, idx=idx)
         down, _ = interp.cost_and_gradient(y - step, target, with_gradient=False, idx=idx)
         np.testing.assert_allclose(grad[:, axis], (up - down) / (2 * h), rtol=5e-3, atol=1e-4)
+
+
+def test_best_iterate_keeps_the_lowest_cost_parameters_per_candidate():
+    yaw, shift = np.zeros(3), np.zeros((3, 2))
+    best = BestIterate.start(yaw, shift)
+    for step, cost in enumerate([[3.0, 1.0, 2.0], [2.0, 4.0, 2.0], [5.0, 0.5, 1.0]]):
+        best.offer(np.array(cost), yaw + step, shift + 10 * step)
+    np.testing.assert_array_equal(best.cost, [2.0, 0.5, 1.0])
+    np.testing.assert_array_equal(best.params[0], [1.0, 2.0, 2.0])
+    np.testing.assert_array_equal(best.params[1][:, 0], [10.0, 20.0, 20.0])
+
+
+def test_refining_a_candidate_at_its_optimum_does_not_move_it_off():
+    """Adam's first steps push every parameter by its learning rate; the refinement
+    returns its best iterate, so an exact copy stays where it started."""
+    rng = np.random.default_rng(12)
+    points = rng.uniform(0, 2, (400, 3))
+    feats = np.sin(points @ rng.normal(size=(3, 16)) * 2.0)
+    feats /= np.linalg.norm(feats, axis=1, keepdims=True)
+    field = InterpolatedField(points, KeypointFeatures.complete(feats))
+    roi = points[rng.choice(400, 60, replace=False)] * 0.9 + 0.1
+    cost_fn = MapCost(field, field.value(roi))
+    start = Candidates(np.zeros(1), np.ones((1, 3)), np.zeros(1, bool), np.zeros((1, 3)),
+                       np.zeros(1), np.zeros(1))
+    before, _ = cost_fn.per_point(start.warp(roi), with_gradient=False)
+    refined = refine_affine(start, roi, np.ones((1, 60)), cost_fn, load_preset(), lambda: None)
+    assert refined.cost[0] <= before.mean() + 1e-6
+    np.testing.assert_allclose(refined.b, start.b)
 
 
 def _surface_scene():

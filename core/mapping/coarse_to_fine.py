@@ -11,7 +11,8 @@
    keep K_coarse, merge duplicates, re-seat each candidate on its
    Hungarian-matched centroids, outlier objects by that matching (2 m); a
    candidate needs two inlier objects and more than half of the RoI.
-4. Refine yaw, translation and per-axis (planar) scale with Adam.
+4. Refine yaw, translation and per-axis (planar) scale with Adam. This and
+   every later descent return their best iterate (``BestIterate``).
 5. Local stage: per-object planar rigid motions on Eq. 6, then every matched
    object registered onto its counterpart (``registration``), then free
    per-point offsets on Eq. 6 starting there (the descriptor cost refines the
@@ -137,11 +138,12 @@ class InterpolatedField:
         n, dim = target.shape
         if not with_gradient:
             g = self._mix(mix, idx.index).reshape(-1, n, dim)
-            return np.linalg.norm(target - g, axis=2).astype(np.float64).reshape(-1), None
+            e = target - g
+            return np.sqrt(np.einsum("cnd,cnd->cn", e, e)).astype(np.float64).reshape(-1), None
         feats = idx.features                                         # (M, k, D)
         g = np.matmul(mix[:, None, :], feats)[:, 0]
         e = (target - g.reshape(-1, n, dim)).reshape(-1, dim)
-        c = np.linalg.norm(e, axis=1)
+        c = np.sqrt(np.einsum("md,md->m", e, e))
         # dg/dy = sum_j (f_j - g) (dw_j/dy)^T / W,  dw_j/dy = -2 w_j^2 (y - k_j)
         ef = np.matmul(feats, e[:, :, None])[:, :, 0] - np.einsum("md,md->m", e, g)[:, None]
         proj = ef / np.maximum(c, 1e-9)[:, None]
@@ -507,12 +509,43 @@ class Adam:
 NEIGHBOUR_REFRESH = 4   # optimisation steps between kNN searches (points move mm per step)
 
 
+@dataclass
+class BestIterate:
+    """Per candidate, the lowest cost a descent has met and its parameters.
+
+    Adam's first steps move every parameter by about its learning rate whatever
+    the gradient, so a candidate that starts at its optimum (an exact copy) is
+    pushed off it and may not be back within the step budget; a descent returns
+    its best iterate, not its last one.
+    """
+
+    cost: np.ndarray                  # (C,)
+    params: tuple[np.ndarray, ...]    # each (C, ...)
+
+    @classmethod
+    def start(cls, *params: np.ndarray) -> "BestIterate":
+        return cls(np.full(len(params[0]), np.inf), tuple(p.copy() for p in params))
+
+    def offer(self, cost: np.ndarray, *params: np.ndarray) -> None:
+        better = cost < self.cost
+        self.cost = np.where(better, cost, self.cost)
+        for kept, p in zip(self.params, params):
+            kept[better] = p[better]
+
+
 def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
                       near: CostNeighbours | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean cost per candidate and its gradient per point, y: (C, N, 3)."""
     cost, grad = cost_fn.per_point(y, near)
     norm = weight.sum(axis=1, keepdims=True)
     return (cost * weight).sum(axis=1) / norm[:, 0], grad * (weight / norm)[:, :, None]
+
+
+def affine_warp(yaw: np.ndarray, sigma: np.ndarray, m: np.ndarray, b: np.ndarray,
+                roi_points: np.ndarray) -> np.ndarray:
+    """(C, N, 3) RoI points under A = R_z(yaw) diag(sigma * m), plus b."""
+    A = rotation_z(yaw) * (sigma * m)[:, None, :]
+    return np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
 
 
 def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
@@ -531,15 +564,16 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
     m[:, 0] = np.where(cands.mirror, -1.0, 1.0)
     lo, hi = preset.scale_bounds
     near = None
+    best = BestIterate.start(yaw, sigma, b)
     for step in range(preset.refine_steps):
         if step % 10 == 0:
             check()
         R = rotation_z(yaw)
-        A = R * (sigma * m)[:, None, :]
-        y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
+        y = affine_warp(yaw, sigma, m, b, roi_points)
         if step % NEIGHBOUR_REFRESH == 0:
             near = cost_fn.nearest(y)
-        _, g = _masked_mean_cost(cost_fn, y, weight, near)
+        cost, g = _masked_mean_cost(cost_fn, y, weight, near)
+        best.offer(cost, yaw, sigma, b)
         dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
         dR = np.zeros_like(R)                                    # dR/dyaw
         dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
@@ -551,6 +585,8 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         yaw = opt_yaw.step(yaw, g_yaw)
         sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
         b = opt_b.step(b, g.sum(axis=1))
+    if preset.refine_steps:
+        yaw, sigma, b = best.params
     out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy(), cands.context.copy())
     out.cost, _ = _masked_mean_cost(cost_fn, out.warp(roi_points), weight)
     return out
@@ -578,7 +614,7 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
     opt_theta = Adam.like(theta, preset.object_lr_yaw)
     opt_shift = Adam.like(shift, preset.object_lr_translation)
     near = None
-    y = base
+    best = BestIterate.start(base)
     for step in range(preset.object_steps):
         if step % 10 == 0:
             check()
@@ -588,14 +624,15 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
         y = centre[:, owner] + turned + shift[:, owner]
         if step % NEIGHBOUR_REFRESH == 0:
             near = cost_fn.nearest(y)
-        _, g = _masked_mean_cost(cost_fn, y, weight, near)
+        cost, g = _masked_mean_cost(cost_fn, y, weight, near)
+        best.offer(cost, y)
         d_turned = np.stack([-s * rel[..., 0] - c * rel[..., 1], c * rel[..., 0] - s * rel[..., 1]], axis=2)
         g_theta = np.einsum("cn,nk->ck", np.sum(g[..., :2] * d_turned, axis=2), onehot)
         g_shift = np.einsum("cni,nk->cki", g, onehot)
         g_shift[..., 2] = 0.0                                        # objects stay on their floor
         theta = opt_theta.step(theta, g_theta)
         shift = opt_shift.step(shift, g_shift)
-    return y - base
+    return best.params[0] - base
 
 
 def optimise_displacements(base: np.ndarray, weight: np.ndarray, cost_fn: MapCost,
@@ -610,18 +647,20 @@ def optimise_displacements(base: np.ndarray, weight: np.ndarray, cost_fn: MapCos
     free = np.zeros_like(base)
     opt = Adam.like(free, preset.local_lr)
     near = None
+    best = BestIterate.start(free)
     for step in range(preset.local_steps):
         if step % 10 == 0:
             check()
         y = base + start + free
         if step % NEIGHBOUR_REFRESH == 0:
             near = cost_fn.nearest(y)
-        _, g = _masked_mean_cost(cost_fn, y, weight, near)
+        cost, g = _masked_mean_cost(cost_fn, y, weight, near)
+        best.offer(cost, free)
         # per-point steps: the mean's 1/N factor would only rescale Adam's moments
         free = opt.step(free, g)
         norm = np.linalg.norm(free, axis=2, keepdims=True)
         free *= np.minimum(1.0, preset.local_max_displacement / np.maximum(norm, 1e-12))
-    return start + free
+    return start + best.params[0]
 
 
 # ----------------------------------------------------------------------------------------
