@@ -11,7 +11,7 @@ from core_fixtures import run_core
 
 from core import read_json, write_scene
 from core.batch.manifest import MANIFEST_FORMAT, Shard, read_manifest
-from core.batch.pool import FAILED, JobOutcome, run_jobs
+from core.batch.pool import FAILED, THREAD_VARIABLES, JobOutcome, run_jobs, threads_per_process
 from core.errors import BadInput
 from core.scene.scene import Scene
 
@@ -178,3 +178,21 @@ def test_a_dead_worker_process_fails_its_job_only():
     assert [(o.id, o.status) for o in outcomes] == [
         ("a", "done"), ("crash", FAILED), ("b", "done"), ("c", "done")]
     assert "ended unexpectedly" in outcomes[1].message
+
+
+def _threads(job):
+    return JobOutcome(job.id, "done", message=",".join(os.environ.get(v, "-") for v in THREAD_VARIABLES))
+
+
+def _threads_worker():
+    return _threads
+
+
+def test_worker_processes_share_the_cores_out_and_the_caller_keeps_its_settings(monkeypatch):
+    for name in THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "7")                  # the caller's own choice stands
+    outcomes = run_jobs([Named("a"), Named("b")], _threads_worker, processes=2)
+    share = str(threads_per_process(2))
+    assert {o.message for o in outcomes} == {f"{share},{share},7"}
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["MKL_NUM_THREADS"] == "7"

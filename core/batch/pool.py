@@ -5,18 +5,24 @@ callable, e.g. a frozen dataclass), so what a worker keeps between jobs (the
 estimator with its loaded weights and in-memory feature cache) is reused for
 every job that process takes. Jobs are handed out one at a time from a shared
 queue, so a slow job does not hold up the others. Processes are started with
-``spawn``: no state of the caller (threads, Blender) is inherited. A worker
+``spawn``: no state of the caller (threads, Blender) is inherited, and each
+sees the BLAS and OpenMP thread counts set to its share of the cores
+(``thread_limits``). A worker
 turns every problem of its job into a failed ``JobOutcome``; a process that dies
 anyway fails the job it held.
 """
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections import Counter
+from contextlib import contextmanager
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from typing import Any, Callable, Protocol, Sequence, TypeVar
+
+from ..field.descriptor import available_cores
 
 
 class HasId(Protocol):
@@ -73,6 +79,29 @@ def run_in_threads(jobs: Sequence[J], worker: Worker, threads: int,
         return list(pool.map(run, jobs))
 
 
+# The thread pools of numpy's BLAS and of OpenMP read these when they start (at import).
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def threads_per_process(processes: int) -> int:
+    """Threads each of ``processes`` worker processes may use: the cores shared out, at least one."""
+    return max(1, available_cores() // max(1, processes))
+
+
+@contextmanager
+def thread_limits(threads: int):
+    """Processes started inside see ``THREAD_VARIABLES`` set to ``threads`` (unless the
+    caller set them): N processes of a BLAS that spins one thread per core each would
+    share the cores N-fold and wait on one another."""
+    added = [name for name in THREAD_VARIABLES if name not in os.environ]
+    os.environ.update({name: str(threads) for name in added})
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 def _serve(make_worker: Callable[[], Worker], tasks, conn) -> None:
     """A worker process: take jobs until the sentinel, say which one it starts and how it ended
     (``Connection.send`` writes at once, so nothing is lost if the process dies later)."""
@@ -113,12 +142,13 @@ def run_jobs(jobs: Sequence[J], make_worker: Callable[[], Worker], processes: in
 
     procs, holding = [], {}
     try:
-        for _ in range(count):
-            reader, writer = ctx.Pipe(duplex=False)
-            procs.append(ctx.Process(target=_serve, args=(make_worker, tasks, writer), daemon=True))
-            procs[-1].start()
-            writer.close()
-            holding[reader] = None
+        with thread_limits(threads_per_process(count)):
+            for _ in range(count):
+                reader, writer = ctx.Pipe(duplex=False)
+                procs.append(ctx.Process(target=_serve, args=(make_worker, tasks, writer), daemon=True))
+                procs[-1].start()
+                writer.close()
+                holding[reader] = None
         while holding and len(got) < len(jobs):
             for reader in wait(list(holding)):
                 try:
