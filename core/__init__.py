@@ -26,6 +26,7 @@ from .batch.pool import (
 )
 from .errors import BadInput
 from .estimator import Cancelled, Estimate, Estimator, estimate_to_json, select_map
+from .field.descriptor import torch_available
 from .field.feature_cache import FeatureCache
 from .geometry.rigid import rotation_z, transform_points
 from .jsonio import read_json, write_json_atomic
@@ -95,6 +96,7 @@ __all__ = [
     "Shard", "outputs_current", "FAILED", "SKIPPED", "JobOutcome", "manifest_report", "outcome_line",
     "run_in_threads",
     "BadInput", "Cancelled", "Estimate", "Estimator", "estimate_to_json", "select_map", "FeatureCache",
+    "torch_available",
     "rotation_z", "transform_points",
     "read_json", "write_json_atomic", "SceneMap", "scene_map_from_json",
     "AGENT_HEIGHT", "AGENT_RADIUS", "SEED", "SURFACE_SAMPLES", "TOP_K",

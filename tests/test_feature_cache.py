@@ -1,6 +1,8 @@
 """Keypoint features: computed where read, kept in memory and on disk (field/feature_cache.py)."""
 from __future__ import annotations
 
+import argparse
+import json
 import multiprocessing
 import os
 
@@ -185,3 +187,31 @@ def test_cache_dir_must_be_a_folder(tmp_path, pair):
                  "--preset", "untrained")
     assert r.returncode == 0, r.stderr
     assert len(list((tmp_path / "c").glob("*.npz"))) == 2
+
+
+def test_the_torch_backend_gives_the_same_maps_and_its_own_cache_files(tmp_path, pair):
+    pytest.importorskip("torch")
+    target, reference, _ = pair
+    write_scene(target, tmp_path / "t.json")
+    write_scene(reference, tmp_path / "r.json")
+    results = {}
+    for backend in ("numpy", "torch"):
+        out = tmp_path / f"{backend}.json"
+        r = run_core("estimate", "--target", tmp_path / "t.json", "--reference", tmp_path / "r.json",
+                     "--roi", "Desk,Chair,Lamp", "--out", out, "--cache-dir", tmp_path / "c",
+                     "--preset", "untrained", "--field-backend", backend)
+        assert r.returncode == 0, r.stderr
+        results[backend] = json.loads(out.read_text())
+    assert len(list((tmp_path / "c").glob("*.npz"))) == 4        # two scenes x two backends
+    numpy_maps, torch_maps = results["numpy"]["maps"], results["torch"]["maps"]
+    assert [m["matches"] for m in numpy_maps] == [m["matches"] for m in torch_maps]
+    for m, n in zip(numpy_maps, torch_maps):
+        np.testing.assert_allclose(m["mapped_points"], n["mapped_points"], atol=1e-3, rtol=0)
+
+
+def test_the_torch_backend_without_torch_is_one_bad_input_line(monkeypatch):
+    from core.cli import estimator_options
+    monkeypatch.setattr(estimator_options, "torch_available", lambda: False)
+    with pytest.raises(BadInput, match="--field-backend torch: torch is not installed"):
+        estimator_options.field_backend(argparse.Namespace(field_backend="torch"))
+    assert estimator_options.field_backend(argparse.Namespace(field_backend="numpy")) == "numpy"

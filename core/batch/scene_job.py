@@ -72,11 +72,13 @@ class SceneJobWorker:
     """Does scene jobs; keeps one estimator per preset (weights and features in memory)."""
 
     cache: FeatureCache | None = None
+    backend: str = "numpy"                  # the descriptor field's (``DescriptorField``)
     estimators: dict[str | None, Estimator] = field(default_factory=dict)
 
     def estimator(self, preset: str | None) -> Estimator:
         if preset not in self.estimators:
-            self.estimators[preset] = Estimator(load_preset(preset), feature_cache=self.cache)
+            self.estimators[preset] = Estimator(load_preset(preset), backend=self.backend,
+                                                feature_cache=self.cache)
         return self.estimators[preset]
 
     def __call__(self, job: Job) -> JobOutcome:
@@ -111,7 +113,8 @@ class SceneJobWorkers:
 
     cache_dir: Path | None = None
     cache_limit_bytes: int = DEFAULT_LIMIT_BYTES
+    backend: str = "numpy"
 
     def __call__(self) -> SceneJobWorker:
         cache = None if self.cache_dir is None else FeatureCache(self.cache_dir, self.cache_limit_bytes)
-        return SceneJobWorker(cache)
+        return SceneJobWorker(cache, self.backend)

@@ -1,6 +1,6 @@
 """``python -m core batch``: the jobs of a manifest, in parallel processes (docs/formats.md §9).
 
-    python -m core batch --manifest jobs.json [--jobs 2] [--shard 1/4] [--cache-dir DIR] [--report R.json]
+    python -m core batch --manifest jobs.json [--jobs 2] [--shard 1/4] [--cache-dir DIR] [--field-backend torch] [--report R.json]
 
 Jobs already done by an earlier run are skipped (``scene_job.job_done``), so
 an interrupted batch resumes where it stopped. One line per job on stdout as
@@ -27,7 +27,7 @@ from ..batch.pool import (
     run_jobs,
 )
 from ..batch.scene_job import SceneJobWorkers, job_done
-from .cache import add_cache_arguments, feature_cache
+from .estimator_options import add_estimator_arguments, feature_cache, field_backend
 
 EXIT_JOBS_FAILED = 4
 
@@ -46,6 +46,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     shard = Shard.parse(args.shard)
     manifest = read_manifest(args.manifest)
     cache = feature_cache(args)
+    backend = field_backend(args)
     report_path = Path(args.report) if args.report else None
     if report_path is not None and not report_path.parent.is_dir():
         raise BadInput(f"--report: output folder '{report_path.parent}' does not exist")
@@ -55,7 +56,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print_outcome(outcome)
     todo = [j for j in jobs if j.id not in skipped]
     workers = SceneJobWorkers(None if cache is None else cache.folder,
-                              cache.limit_bytes if cache is not None else 0)
+                              cache.limit_bytes if cache is not None else 0, backend)
     ran = {o.id: o for o in run_jobs(todo, workers, args.jobs, print_outcome)}
     outcomes = [skipped.get(j.id) or ran[j.id] for j in jobs]
     counts = Counter(o.status for o in outcomes)
@@ -74,5 +75,5 @@ def add_batch_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
     p.add_argument("--shard", default="1/1", help="K/N: run every N-th job starting at the K-th")
     p.add_argument("--report", default=None, help="JSON summary of every job of the shard")
-    add_cache_arguments(p)
+    add_estimator_arguments(p)
     p.set_defaults(func=cmd_batch)

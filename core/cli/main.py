@@ -29,7 +29,7 @@ from .. import (
     write_json_atomic,
 )
 from .batch import add_batch_parser
-from .cache import add_cache_arguments, feature_cache
+from .estimator_options import add_estimator_arguments, feature_cache, field_backend
 from .transfer import add_transfer_parsers
 
 
@@ -46,7 +46,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     target = read_scene(args.target)
     reference = read_scene(args.reference)
     preset = load_preset(args.preset)
-    est = Estimator(preset, feature_cache=feature_cache(args)).estimate(
+    est = Estimator(preset, backend=field_backend(args), feature_cache=feature_cache(args)).estimate(
         target, reference, parse_id_list(args.roi), top_k=args.top_k, seed=args.seed,
         places=args.places)
     write_json_atomic(args.out, estimate_to_json(est, args.target, args.reference,
@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default=None)
     p.add_argument("--seed", type=int, default=SEED.default)
     p.add_argument("--out", required=True)
-    add_cache_arguments(p)
+    add_estimator_arguments(p)
     p.set_defaults(func=cmd_estimate)
     p = sub.add_parser("apply", help="evaluate a found map at points (docs/formats.md §3)")
     p.add_argument("--result", required=True)

@@ -40,7 +40,7 @@ from .. import (
     transfer_path_by_map,
     write_json_atomic,
 )
-from .cache import add_cache_arguments, feature_cache
+from .estimator_options import add_estimator_arguments, feature_cache, field_backend
 
 TOP_K_PER_REGION = 5  # supplement B.1: the top-5 maps of each region enter the combination
 
@@ -60,9 +60,9 @@ def target_region(target: Scene, ids: list[str], maps: tuple = ()) -> Region:
 
 
 def estimated_regions(target: Scene, reference: Scene, groups: list[list[str]], preset: str | None,
-                      seed: int, cache: FeatureCache | None = None) -> list[Region]:
+                      seed: int, cache: FeatureCache | None = None, backend: str = "numpy") -> list[Region]:
     """One region per group of target ids, with its top maps in the reference (none: unmappable)."""
-    estimator = Estimator(load_preset(preset), feature_cache=cache)
+    estimator = Estimator(load_preset(preset), backend=backend, feature_cache=cache)
     return [target_region(target, ids, tuple(estimator.estimate(target, reference, ids, top_k=TOP_K_PER_REGION,
                                                                 seed=seed).maps)) for ids in groups]
 
@@ -79,7 +79,8 @@ def cmd_transfer_path(args: argparse.Namespace) -> int:
     else:
         groups = [resolve_ids(target, parse_id_list(text), args.target) for text in args.roi]
         require_near_region(path, [target_region(target, ids) for ids in groups])  # before estimating
-        regions = estimated_regions(target, reference, groups, args.preset, seed, feature_cache(args))
+        regions = estimated_regions(target, reference, groups, args.preset, seed, feature_cache(args),
+                                    field_backend(args))
         result = transfer_path(path, reference, regions, args.mode, agent, seed=seed, target=target)
     write_json_atomic(args.out, path_to_json(result))
     return 0
@@ -114,5 +115,5 @@ def add_transfer_parsers(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default=None)
     p.add_argument("--seed", type=int, default=SEED.default)
     p.add_argument("--out", required=True)
-    add_cache_arguments(p)
+    add_estimator_arguments(p)
     p.set_defaults(func=cmd_transfer_path)

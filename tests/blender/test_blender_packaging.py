@@ -34,7 +34,7 @@ RUNTIME_PY = {
     *(f"core/{m}.py" for m in ("__init__", "__main__", "errors", "estimator", "folders", "jsonio", "options",
                                "preset")),
     *(f"core/batch/{m}.py" for m in ("__init__", "manifest", "pool", "scene_job")),
-    *(f"core/cli/{m}.py" for m in ("__init__", "batch", "cache", "main", "transfer")),
+    *(f"core/cli/{m}.py" for m in ("__init__", "batch", "estimator_options", "main", "transfer")),
     *(f"core/field/{m}.py" for m in ("__init__", "descriptor", "feature_cache", "forward", "keypoint_features")),
     *(f"core/geometry/{m}.py" for m in ("__init__", "grid", "polygon", "rigid")),
     *(f"core/mapping/{m}.py" for m in ("__init__", "coarse_to_fine", "places", "registration", "scenemap",
