@@ -62,7 +62,7 @@ class Preset:
     wall_weight: float = 0.5            # WallTerm penalty at full mismatch; 0 = off
     wall_cap: float = 1.0               # metres: farther from a wall is free-standing
     rho_valid: float = 1.0              # validity threshold on the final cost
-    tie_tolerance: float = 0.03         # relative cost gap within which orientation decides
+    tie_tolerance: float = 0.03         # relative cost gap of interchangeable maps that orientation decides
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
     trained: bool = False
 

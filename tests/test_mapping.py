@@ -26,11 +26,12 @@ from core.mapping.coarse_to_fine import (
     relative_penalty,
 )
 from core.mapping.scenemap import SceneMap
-from core.mapping.selection import preferred_order
+from core.mapping.selection import interchangeable, preferred_order
 from core.mapping.walls import WallTerm, capped_wall_distance, wall_distance
 from core.preset import load_preset
 from core.scene.keypoints import build_keypoint_scene
 from core.scene.labels import NUM_CLASSES
+from core.scene.sampling import farthest_point_sampling
 from core.scene.scene import Scene, SceneObject
 
 ROI = ["Desk", "Chair", "Lamp"]
@@ -397,31 +398,84 @@ def test_maps_are_ordered_full_matches_first():
                         roi_points=pts, mapped_points=pts)
 
     preset = load_preset()
+    classes = np.zeros(4, dtype=int)
     partial, full, worse_full = scene_map(0.5, 2, 0.0), scene_map(0.8, 3, 1.0), scene_map(0.9, 3, 2.0)
-    ordered = distinct_valid([partial, worse_full, full], top_k=3, preset=preset)
+    ordered = distinct_valid([partial, worse_full, full], 3, preset, classes)
     assert ordered == [full, worse_full, partial]
-    assert distinct_valid([partial], top_k=1, preset=preset) == [partial]
+    assert distinct_valid([partial], 1, preset, classes) == [partial]
     too_costly = scene_map(preset.rho_valid + 1.0, 3, 3.0)
-    assert distinct_valid([too_costly, partial], top_k=1, preset=preset) == [partial]
+    assert distinct_valid([too_costly, partial], 1, preset, classes) == [partial]
+
+
+def _table_and_chairs(rng: np.random.Generator, offset: float = 0.0, chair_b: float = 0.45
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Keypoints (50 per object, farthest point samples as the estimator takes them) of a
+    table between two chairs, and their classes.
+
+    With ``offset`` 0 and ``chair_b`` 0.45 the group is symmetric under both
+    mirrors and the half turn; a shifted or larger second chair breaks that.
+    """
+    objects = [box_object("Table", "table", (0.0, 0.0), (1.2, 0.8, 0.75), 0.0, rng),
+               box_object("ChairA", "chair", (0.0, -0.75), (0.45, 0.45, 0.9), 0.0, rng),
+               box_object("ChairB", "chair", (offset, 0.75), (chair_b, chair_b, 0.9), 0.0, rng)]
+    return (np.concatenate([o.points[farthest_point_sampling(o.points, 50)] for o in objects]),
+            np.repeat([1, 2, 2], 50))
+
+
+def _images(A: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return np.einsum("cij,nj->cni", A, points)
+
+
+def test_mirror_images_of_a_symmetric_group_are_interchangeable():
+    """The images of a map and of its composition with a symmetry of the group coincide as
+    labelled point sets; a group that is not symmetric tells them apart."""
+    mirror = np.diag([-1.0, 1.0, 1.0])
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        symmetric, classes = _table_and_chairs(rng)
+        assert interchangeable(symmetric, symmetric @ mirror.T, classes)
+        assert interchangeable(symmetric, -symmetric * np.array([1.0, 1.0, -1.0]), classes)
+        assert not interchangeable(symmetric, symmetric + np.array([0.4, 0.0, 0.0]), classes)
+        shifted, classes = _table_and_chairs(rng, offset=0.35)
+        assert not interchangeable(shifted, shifted @ mirror.T, classes)
+        larger, classes = _table_and_chairs(rng, chair_b=0.9)
+        assert not interchangeable(larger, larger @ np.diag([1.0, -1.0, 1.0]).T, classes)
 
 
 def test_near_ties_break_the_same_way_for_a_map_and_its_inverse():
-    """Four maps of a symmetric group (two proper, two mirrored), costs within the tolerance
-    in a different order each way: forward and inverse pick corresponding maps."""
+    """Four maps of a symmetric group (two proper, two mirrored, a symmetry apart), costs
+    within the tolerance in a different order each way: forward and inverse pick
+    corresponding maps."""
     rng = np.random.default_rng(5)
-    turn = [0.4, 0.4 + np.pi, 1.1, 1.1 + np.pi]
+    group, classes = _table_and_chairs(rng)
+    turn = np.array([0.4, 0.4 + np.pi, 0.4, 0.4 + np.pi])
     mirror = np.array([False, False, True, True])
-    forward = affine_matrix(np.array(turn), np.ones((4, 3)), mirror)
+    forward = affine_matrix(turn, np.ones((4, 3)), mirror)
     inverse = np.linalg.inv(forward)
+    reference = group @ forward[0].T                     # the group as the reference holds it
     count = np.full(4, 3)
     for _ in range(20):
         f_cost, i_cost = 0.6 + 0.01 * rng.random(4), 0.6 + 0.01 * rng.random(4)
-        f = preferred_order(count, f_cost, forward, tie_tolerance=0.03)[0]
-        i = preferred_order(count, i_cost, inverse, tie_tolerance=0.03)[0]
+        f = preferred_order(count, f_cost, forward, _images(forward, group), classes, 0.03)[0]
+        i = preferred_order(count, i_cost, inverse, _images(inverse, reference), classes, 0.03)[0]
         assert f == i == 0                                # proper, the smaller turn
     far = np.array([0.9, 0.6, 0.9, 0.9])                  # outside the tolerance: cost decides
-    assert preferred_order(count, far, forward, 0.03)[0] == 1
-    assert preferred_order(np.array([2, 3, 3, 3]), f_cost, forward, 0.03)[0] == 1
+    images = _images(forward, group)
+    assert preferred_order(count, far, forward, images, classes, 0.03)[0] == 1
+    assert preferred_order(np.array([2, 3, 3, 3]), f_cost, forward, images, classes, 0.03)[0] == 1
+
+
+def test_near_tie_between_maps_that_are_no_symmetry_apart_goes_by_cost():
+    """A group that only looks symmetric (the second chair sits off the axis): its mirror
+    image is another map, not a symmetry of it, so the cheaper map wins however close
+    the costs are, mirrored or not."""
+    rng = np.random.default_rng(6)
+    group, classes = _table_and_chairs(rng, offset=0.35)
+    A = affine_matrix(np.array([0.4, 0.4]), np.ones((2, 3)), np.array([False, True]))
+    count = np.full(2, 3)
+    for cost in (np.array([0.601, 0.600]), np.array([0.600, 0.601])):
+        pick = preferred_order(count, cost, A, _images(A, group), classes, 0.03)[0]
+        assert pick == int(np.argmin(cost))
 
 
 def _dining(prefix: str, rng: np.random.Generator) -> list[SceneObject]:

@@ -20,7 +20,8 @@
    spline of Eq. 4 is fitted to the result with smoothing lambda
    (``SceneMap``).
 6. Top-K distinct maps under rho_valid, else "unmappable", in the order of
-   ``selection.preferred_order``: full matches first, then cost, near ties by
+   ``selection.preferred_order``: full matches first, then cost, near ties
+   between interchangeable maps (a symmetry of the group apart) by
    orientation; or, for every analogous place, top-K maps claiming pairwise
    different reference objects (``places.py``).
 
@@ -685,8 +686,14 @@ class MapProblem:
         return np.array([self.roi_points[self.roi_owner == k].mean(axis=0)
                          for k in range(len(self.roi))])
 
+    @cached_property
+    def roi_classes(self) -> np.ndarray:
+        """(N,) class of each RoI point."""
+        return np.array([class_index(self.target.labels[self.roi[k]]) for k in self.roi_owner],
+                        dtype=np.int64)
+
     def cost(self, preset: Preset) -> MapCost:
-        classes = np.array([class_index(self.target.labels[self.roi[k]]) for k in self.roi_owner])
+        classes = self.roi_classes
         surface = (SurfaceTerm.of(self.reference, classes, preset.surface_weight, preset.surface_cap)
                    if preset.surface_weight > 0 else None)
         return MapCost(self.ref_field, self.roi_features, surface)
@@ -966,7 +973,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
 
     start = time.perf_counter()
     order = (_best_per_place(cands, place, preset) if places
-             else _best_distinct(cands, matches, problem.roi_points, top_k, preset))
+             else _best_distinct(cands, matches, problem.roi_points, problem.roi_classes, top_k,
+                                 preset))
     cands, matches = cands.take(order), [matches[c] for c in order]
     weight = _point_weight(problem, _matched(problem, matches))
     base = cands.warp(problem.roi_points)
@@ -980,7 +988,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     maps = [_final_map(problem, cost_fn, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
                        cands.context[c], matches[c], preset) for c in range(len(cands.cost))]
     local = time.perf_counter() - start
-    chosen = distinct_places(maps, top_k, preset.rho_valid) if places else distinct_valid(maps, top_k, preset)
+    chosen = (distinct_places(maps, top_k, preset.rho_valid) if places
+              else distinct_valid(maps, top_k, preset, problem.roi_classes))
     return EstimatedMaps(chosen, PhaseTimes(affine, refine, local))
 
 
@@ -996,17 +1005,17 @@ def relative_penalty(penalty: np.ndarray, count: np.ndarray) -> np.ndarray:
 
 
 def _best_distinct(cands: Candidates, matches: list[list[int | None]], roi_points: np.ndarray,
-                   top_k: int, preset: Preset) -> np.ndarray:
+                   roi_classes: np.ndarray, top_k: int, preset: Preset) -> np.ndarray:
     """The refined candidates worth a local stage: the best distinct ones, one spare.
 
     Best is ``selection.preferred_order`` on the rank (full matches before
     partial ones), among those ranked below rho_valid (or the best one).
     """
     count = np.array([sum(m is not None for m in match) for match in matches])
-    order = preferred_order(count, cands.rank, cands.A(), preset.tie_tolerance)
+    warped = cands.warp(roi_points)
+    order = preferred_order(count, cands.rank, cands.A(), warped, roi_classes, preset.tie_tolerance)
     order = order[cands.rank[order] < preset.rho_valid] if np.any(cands.rank < preset.rho_valid) \
         else order[:1]
-    warped = cands.warp(roi_points)
     keep: list[int] = []
     for c in order:
         if all(np.mean(np.linalg.norm(warped[c] - warped[k], axis=1)) >= preset.distinct_distance
@@ -1067,17 +1076,20 @@ def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarr
                     mapped_points=mapped)
 
 
-def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset) -> list[SceneMap]:
+def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes: np.ndarray
+                   ) -> list[SceneMap]:
     """The top-K maps below rho_valid whose mapped RoI points differ from every better one.
 
     Better is ``selection.preferred_order``: full matches first, then cost,
-    near ties by orientation.
+    near ties between interchangeable maps by orientation. ``roi_classes``
+    (N,) is the class of each RoI point.
     """
     valid = [m for m in maps if m.cost < preset.rho_valid]
     if not valid:
         return []
     order = preferred_order(np.array([matched_count(m) for m in valid]),
                             np.array([m.cost for m in valid]), np.stack([m.A for m in valid]),
+                            np.stack([m.roi_points @ m.A.T + m.b for m in valid]), roi_classes,
                             preset.tie_tolerance)
     chosen: list[SceneMap] = []
     for m in (valid[i] for i in order):

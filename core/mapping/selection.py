@@ -8,16 +8,25 @@ Two rules beyond the paper's "lowest cost":
   objects and so is not comparable. Partial maps stay, after the full ones,
   for when no full one exists (a member missing from the reference).
 * **Consistent choices for symmetric groups.** A symmetric group (a table
-  between two chairs, a bed between nightstands) has several maps of nearly
-  the same cost. Among maps within ``tie_tolerance`` (relative) of the best
-  one with as many matches, a proper map comes before a mirrored one and then
-  the smaller turn before the larger. Handedness and the size of the turn are
-  the same for a map and its inverse, so the forward and the inverse estimate
-  of a pair (the bijectivity metric, §4.1) break the tie the same way.
+  between two chairs, a bed between nightstands) has several maps that send
+  it onto the same place, differing only by a symmetry of the group: their
+  images of the RoI coincide as labelled point sets (``interchangeable``), and
+  their costs differ by noise. The forward and the inverse estimate of a
+  pair (the bijectivity metric, §4.1) must pick the same one of them, and
+  their costs are not comparable at that level: the same analogy costs a few
+  per cent more or less estimated one way than the other (``tie_tolerance``).
+  So among interchangeable maps within ``tie_tolerance`` (relative) of the
+  best one with as many matches, a proper map comes before a mirrored one and
+  then the smaller turn before the larger: handedness and the size of the
+  turn are the same for a map and its inverse. Maps whose images differ are
+  not a symmetry of each other, and the cost decides between them however
+  close it is: a group that only looks symmetric (two chairs of different
+  shapes beside a table) has one right mirror image, proper or not.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .scenemap import SceneMap
 
@@ -37,21 +46,54 @@ def orientation_key(A: np.ndarray) -> tuple[bool, float]:
     return bool(np.linalg.det(A) < 0), round(turn_angle(A), 6)
 
 
-def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray,
-                    tie_tolerance: float) -> np.ndarray:
+def _nearest_distance(points: np.ndarray, others: np.ndarray, k: int = 1) -> np.ndarray:
+    """Per point, the distance to its k-th nearest point of ``others``."""
+    d, _ = cKDTree(others).query(points, k=k)
+    return d if k == 1 else d[:, k - 1]
+
+
+def interchangeable(a: np.ndarray, b: np.ndarray, classes: np.ndarray) -> bool:
+    """Do two images (N, 3) of the RoI points coincide as labelled point sets?
+
+    They do when, for every class, the mean distance from a point of either
+    image to the nearest point of its class in the other is within the
+    keypoint spacing (the mean distance from a point of ``a`` to its nearest
+    neighbour of its class): one surface sampled twice, the points permuted by
+    a symmetry of the group. Two farthest-point samplings of one surface lie
+    about half the spacing apart; a group moved by more than its spacing, or a
+    member placed or shaped differently, lies farther.
+    """
+    for c in np.unique(classes):
+        pa, pb = a[classes == c], b[classes == c]
+        if len(pa) < 2:
+            continue
+        spacing = _nearest_distance(pa, pa, k=2).mean()
+        across = np.concatenate([_nearest_distance(pa, pb), _nearest_distance(pb, pa)]).mean()
+        if across > spacing:
+            return False
+    return True
+
+
+def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: np.ndarray,
+                    classes: np.ndarray, tie_tolerance: float) -> np.ndarray:
     """Indices of C candidates, most preferred first.
 
     ``count`` (C,) matched objects, ``cost`` (C,) what they are ranked by,
-    ``A`` (C, 3, 3) their linear parts. Repeatedly: among the remaining
-    candidates with the most matches, those within ``tie_tolerance`` (relative)
-    of the lowest cost are tied, and the tie goes by ``orientation_key``.
+    ``A`` (C, 3, 3) their linear parts, ``images`` (C, N, 3) their affine
+    images of the RoI points, ``classes`` (N,) the points' classes.
+    Repeatedly: among the remaining candidates with the most matches, those
+    within ``tie_tolerance`` (relative) of the lowest cost whose image is
+    ``interchangeable`` with its image are tied, and the tie goes by
+    ``orientation_key``.
     """
     remaining = list(np.lexsort((cost, -count)))
     out: list[int] = []
     while remaining:
         head = remaining[0]
         limit = cost[head] + tie_tolerance * abs(cost[head])
-        tied = [c for c in remaining if count[c] == count[head] and cost[c] <= limit]
+        tied = [c for c in remaining if c == head or (
+            count[c] == count[head] and cost[c] <= limit
+            and interchangeable(images[head], images[c], classes))]
         pick = min(tied, key=lambda c: (orientation_key(A[c]), cost[c]))
         out.append(int(pick))
         remaining.remove(pick)
