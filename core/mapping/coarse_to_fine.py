@@ -130,7 +130,7 @@ class InterpolatedField:
         N dividing M: the targets repeat every N points (C candidates of N points).
 
         ``idx`` may pass neighbour sets found a few optimisation steps earlier: the
-        points move by millimetres per step, and the weights are always exact.
+        points move a few centimetres per step, and the weights are always exact.
         """
         idx = self.nearest(y) if idx is None else idx
         w, diff = self._weights(y, idx)
@@ -153,7 +153,7 @@ class InterpolatedField:
 
 
 SURFACE_CANDIDATES = 4  # same-class keypoints kept per point between searches
-SURFACE_SLACK = 0.25    # metres a point may move between searches (NEIGHBOUR_REFRESH steps)
+SURFACE_SLACK = 0.25    # metres beyond the cap a candidate is kept: points move ~1-3 cm per step
 
 
 @dataclass(frozen=True)
@@ -182,13 +182,9 @@ class SurfaceTerm:
     @classmethod
     def of(cls, reference: KeypointScene, classes: np.ndarray, beta: float, cap: float) -> "SurfaceTerm":
         """The term for RoI points of ``classes`` (a class the reference lacks costs the cap)."""
-        on_objects = reference.classes[reference.object_mask]
-        shared = np.intersect1d(np.unique(classes), on_objects)
-        rows = {int(c): np.flatnonzero((reference.classes == c) & reference.object_mask) for c in shared}
-        order = np.concatenate([rows[c] for c in rows]) if rows else np.zeros(0, dtype=int)
-        starts = np.cumsum([0] + [len(r) for r in rows.values()])
-        members = {c: np.arange(starts[i], starts[i + 1]) for i, c in enumerate(rows)}
-        points = reference.points[order].reshape(-1, 3)
+        keep = reference.object_mask & np.isin(reference.classes, classes)
+        points, point_classes = reference.points[keep], reference.classes[keep]
+        members = {int(c): np.flatnonzero(point_classes == c) for c in np.unique(point_classes)}
         return cls(points, members, {c: cKDTree(points[m]) for c, m in members.items()},
                    np.asarray(classes), beta, cap)
 
@@ -460,18 +456,14 @@ def match_objects(warped_centroids: np.ndarray, roi_labels: list[str],
     interchangeable), so a large reference costs no more than its relevant part.
     """
     out: list[int | None] = [None] * len(roi_labels)
-    labels = list(dict.fromkeys(roi_labels))
-    groups = [reference.objects_by_label.get(label, np.zeros(0, dtype=np.int64)) for label in labels]
-    cols = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
-    if len(roi_labels) == 0 or len(cols) == 0:
+    groups = [reference.objects_by_label.get(label, np.zeros(0, dtype=np.int64)) for label in roi_labels]
+    cols = np.unique(np.concatenate(groups)) if groups else np.zeros(0, dtype=np.int64)
+    if len(cols) == 0:
         return out
-    code = np.repeat(np.arange(len(labels)), [len(g) for g in groups])
-    order = np.argsort(cols, kind="stable")
-    cols, code = cols[order], code[order]
-    roi_code = np.array([labels.index(label) for label in roi_labels])
+    same = np.stack([np.isin(cols, g) for g in groups])                 # (RoI objects, columns)
     diff = warped_centroids[:, None, :] - reference.centroids[cols][None, :, :]
     cost = np.sqrt(np.einsum("rcx,rcx->rc", diff, diff))
-    cost = np.where(roi_code[:, None] == code[None, :], cost, UNMATCHABLE)
+    cost = np.where(same, cost, UNMATCHABLE)
     cost = np.hstack([cost, np.full((len(roi_labels), len(roi_labels)), UNMATCHABLE)])
     rows, chosen = linear_sum_assignment(cost)
     for r, c in zip(rows, chosen):
@@ -507,7 +499,7 @@ class Adam:
         return x - self.lr * mhat / (np.sqrt(vhat) + 1e-8)
 
 
-NEIGHBOUR_REFRESH = 4   # optimisation steps between kNN searches (points move mm per step)
+NEIGHBOUR_REFRESH = 4   # optimisation steps between kNN searches (points move ~1-3 cm per step)
 
 
 @dataclass
@@ -542,13 +534,6 @@ def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
     return (cost * weight).sum(axis=1) / norm[:, 0], grad * (weight / norm)[:, :, None]
 
 
-def affine_warp(yaw: np.ndarray, sigma: np.ndarray, m: np.ndarray, b: np.ndarray,
-                roi_points: np.ndarray) -> np.ndarray:
-    """(C, N, 3) RoI points under A = R_z(yaw) diag(sigma * m), plus b."""
-    A = rotation_z(yaw) * (sigma * m)[:, None, :]
-    return np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
-
-
 def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
                   cost_fn: MapCost, preset: Preset, check: CheckFn) -> Candidates:
     """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam.
@@ -570,7 +555,8 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         if step % 10 == 0:
             check()
         R = rotation_z(yaw)
-        y = affine_warp(yaw, sigma, m, b, roi_points)
+        A = R * (sigma * m)[:, None, :]
+        y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
         if step % NEIGHBOUR_REFRESH == 0:
             near = cost_fn.nearest(y)
         cost, g = _masked_mean_cost(cost_fn, y, weight, near)
@@ -586,8 +572,7 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         yaw = opt_yaw.step(yaw, g_yaw)
         sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
         b = opt_b.step(b, g.sum(axis=1))
-    if preset.refine_steps:
-        yaw, sigma, b = best.params
+    yaw, sigma, b = best.params
     out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy(), cands.context.copy())
     out.cost, _ = _masked_mean_cost(cost_fn, out.warp(roi_points), weight)
     return out
