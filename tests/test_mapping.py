@@ -558,7 +558,7 @@ def test_matching_on_the_roi_labels_alone_is_the_full_matching():
         for r, c in zip(rows, cols):
             if cost[r, c] <= 1.5:
                 full[r] = int(c)
-        assert match_objects(warped, roi_labels, kp, 1.5) == full, trial
+        assert match_objects(warped[None], roi_labels, kp, 1.5) == [full], trial
 
 
 @pytest.fixture(scope="module")

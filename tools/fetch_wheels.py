@@ -1,12 +1,14 @@
 """Download the Python wheels the extension bundles (those listed in blender_manifest.toml).
 
-Blender ships numpy, so the extension bundles only scipy: one wheel per platform
-and per Python (Blender 4.2-5.0 embed CPython 3.11, Blender 5.1+ CPython 3.13).
-The manifest's ``wheels`` list is the single source of truth: this tool reads
-each file name, checks that its version is requirements.txt's scipy pin for
-that wheel's Python, and fetches exactly that file with ``pip download --only-binary=:all: --no-deps
---platform <tag> --python-version <from the wheel's tag, e.g. cp313: 3.13>``
-into the git-ignored ``wheels/`` folder (which it marks ignored by itself).
+Blender ships numpy, so the extension bundles scipy, one wheel per platform and
+per Python (Blender 4.2-5.0 embed CPython 3.11, Blender 5.1+ CPython 3.13), and
+pure-Python wheels (``py3-none-any``: threadpoolctl) that serve every platform
+and Python. The manifest's ``wheels`` list is the single source of truth: this
+tool reads each file name, checks that its version is requirements.txt's pin for
+that wheel's Python (a pure wheel: for every Python of the manifest), and fetches
+exactly that file with ``pip download --only-binary=:all: --no-deps`` (a CPython
+wheel with ``--platform <tag> --python-version <from the wheel's tag, e.g. cp313:
+3.13>``) into the git-ignored ``wheels/`` folder (which it marks ignored by itself).
 
     python tools/fetch_wheels.py                      # every platform of the manifest
     python tools/fetch_wheels.py --platform linux-x64 # only what that Blender platform needs
@@ -50,14 +52,20 @@ class Wheel:
         return (ROOT / self.relpath).resolve()
 
     @property
+    def pure(self) -> bool:
+        """A pure-Python wheel (``py3-none-any``): one file for every platform and Python."""
+        return (self.python_tag, self.abi_tag, self.platform_tags) == ("py3", "none", ("any",))
+
+    @property
     def python_version(self) -> str:
         """The CPython version the wheel is built for: ``cp313`` -> ``3.13``."""
         if not re.fullmatch(r"cp3\d+", self.python_tag):
-            raise SystemExit(f"{MANIFEST.name}: '{self.relpath}' is not a CPython 3 wheel (tag {self.python_tag})")
+            raise SystemExit(f"{MANIFEST.name}: '{self.relpath}' is neither a CPython 3 wheel nor "
+                             f"py3-none-any (tag {self.python_tag}-{self.abi_tag})")
         return f"3.{self.python_tag[3:]}"
 
     def fits(self, blender_platform: str) -> bool:
-        return any(BLENDER_PLATFORMS[blender_platform](t) for t in self.platform_tags)
+        return self.pure or any(BLENDER_PLATFORMS[blender_platform](t) for t in self.platform_tags)
 
 
 def parse_wheel(relpath: str) -> Wheel:
@@ -95,22 +103,25 @@ def pinned_version(distribution: str, python_version: str) -> str:
 
 
 def check_pins(wheels: list[Wheel]) -> None:
+    pythons = sorted({w.python_version for w in wheels if not w.pure})
     for w in wheels:
         if w.distribution.lower() in {"numpy", "torch"}:
             raise SystemExit(f"{MANIFEST.name}: '{w.relpath}': Blender ships numpy and torch is never bundled")
-        pin = pinned_version(w.distribution, w.python_version)
-        if w.version != pin:
-            raise SystemExit(f"{MANIFEST.name}: '{w.relpath}' is version {w.version}, requirements.txt pins "
-                             f"{w.distribution}=={pin} for Python {w.python_version}")
+        for python in pythons if w.pure else [w.python_version]:
+            pin = pinned_version(w.distribution, python)
+            if w.version != pin:
+                raise SystemExit(f"{MANIFEST.name}: '{w.relpath}' is version {w.version}, requirements.txt "
+                                 f"pins {w.distribution}=={pin} for Python {python}")
 
 
 def download(wheel: Wheel) -> None:
     """Fetch one wheel with pip; the downloaded file must be exactly the named one."""
     wheel.path.parent.mkdir(parents=True, exist_ok=True)
+    target = [] if wheel.pure else [
+        "--python-version", wheel.python_version, "--implementation", "cp", "--abi", wheel.abi_tag,
+        *[a for tag in wheel.platform_tags for a in ("--platform", tag)]]
     cmd = [sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check",
-           "--only-binary=:all:", "--no-deps", "--python-version", wheel.python_version,
-           "--implementation", "cp", "--abi", wheel.abi_tag,
-           *[a for tag in wheel.platform_tags for a in ("--platform", tag)],
+           "--only-binary=:all:", "--no-deps", *target,
            "--dest", str(wheel.path.parent), f"{wheel.distribution}=={wheel.version}"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:

@@ -7,7 +7,8 @@ every job that process takes. Jobs are handed out one at a time from a shared
 queue, so a slow job does not hold up the others. Processes are started with
 ``spawn``: no state of the caller (threads, Blender) is inherited, and each
 sees the BLAS and OpenMP thread counts set to its share of the cores
-(``thread_limits``). A worker
+(``thread_limits``), which the descriptor field's bucket threads also keep to
+(``threads.thread_budget``). A worker
 turns every problem of its job into a failed ``JobOutcome``; a process that dies
 anyway fails the job it held.
 """
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait
 from typing import Any, Callable, Protocol, Sequence, TypeVar
 
-from ..field.descriptor import available_cores
+from ..threads import THREAD_VARIABLES, available_cores
 
 
 class HasId(Protocol):
@@ -77,10 +78,6 @@ def run_in_threads(jobs: Sequence[J], worker: Worker, threads: int,
 
     with ThreadPoolExecutor(max(1, threads)) as pool:
         return list(pool.map(run, jobs))
-
-
-# The thread pools of numpy's BLAS and of OpenMP read these when they start (at import).
-THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def threads_per_process(processes: int) -> int:

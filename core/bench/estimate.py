@@ -23,13 +23,9 @@ import time
 import numpy as np
 
 from ..estimator import Estimator
-from ..field.descriptor import (
-    DescriptorField,
-    available_cores,
-    load_field,
-    torch_available,
-)
+from ..field.descriptor import DescriptorField, load_field, torch_available
 from ..preset import load_preset
+from ..threads import SINGLE_THREADED_BLAS, available_cores
 from .cache import cache_times
 from .fixture import ROI, fixture
 from .manifest import manifest_times
@@ -87,6 +83,7 @@ def run(backend: str, repeats: int, sizes: list[int]) -> dict:
         "median_s": {k: round(statistics.median(v), 4) for k, v in phases.items()},
         "second_estimate_same_reference_s": round(statistics.median(second), 4),
         "field": {"config": weights.config.__dict__, "queries_evaluated": field.queries,
+                  "bucket_threads": field.field.workers, "single_threaded_blas": SINGLE_THREADED_BLAS.active,
                   "mean_tokens": round(field.tokens / max(field.queries, 1), 1),
                   "gflop": round(field.flops / 1e9, 3), "seconds": round(field.seconds, 3),
                   "achieved_gflops": round(achieved / 1e9, 2),

@@ -20,6 +20,7 @@ import hashlib
 import json
 import os
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -28,6 +29,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from ..errors import BadInput
+from ..threads import SINGLE_THREADED_BLAS, thread_budget
 from .forward import FusedWeights, forward
 
 if TYPE_CHECKING:
@@ -227,11 +229,6 @@ def gather_neighbourhoods(kp: "KeypointScene", queries: np.ndarray, radius: floa
                           np.where(mask, kp.classes[safe], 0), mask, offsets.astype(np.float32))
 
 
-def available_cores() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
 def torch_available() -> bool:
     try:
         import torch  # noqa: F401
@@ -247,18 +244,18 @@ class DescriptorField:
     ``backend`` "numpy" (always available) or "torch" (the same network in torch;
     parity with numpy is tested); "auto" picks torch when installed. Queries are
     evaluated in buckets of one neighbour count (``Neighbourhoods.buckets``) of
-    about ``bucket_tokens`` tokens each. The BLAS threads its matrix products
-    over the cores; the numpy backend can also spread the buckets over
-    ``threads`` threads (0: one per available core), which pays only where the
-    BLAS runs one thread per call and the cores are otherwise idle (on a shared
-    machine, or with a BLAS that threads each product, two levels of threads
-    were twice as slow as one), so the default is one.
+    about ``bucket_tokens`` tokens each. The numpy backend keeps the BLAS to one
+    thread and spreads the buckets over ``threads`` threads (0: the process's
+    ``thread_budget``), see ``core/threads.py``; where the BLAS cannot be kept
+    to one thread (no threadpoolctl) the buckets run one at a time, as two
+    levels of threads were twice as slow as one. The results do not depend on
+    the number of threads.
     """
 
     weights: FieldWeights
     backend: str = "numpy"
     bucket_tokens: int = 2048
-    threads: int = 1
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if self.backend not in ("numpy", "torch", "auto"):
@@ -288,8 +285,12 @@ class DescriptorField:
         fused = FusedWeights.of(self.weights)
         return lambda nb: forward(fused, nb)
 
-    def _workers(self) -> int:
-        return 1 if self.backend == "torch" else self.threads or available_cores()
+    @property
+    def workers(self) -> int:
+        """The threads ``describe`` spreads the buckets over."""
+        if self.backend == "torch" or not SINGLE_THREADED_BLAS.active:
+            return 1
+        return self.threads or thread_budget()
 
     def describe(self, kp: "KeypointScene", queries: np.ndarray) -> np.ndarray:
         """D(q; S, r) for (Q, 3) queries, (Q, out_dim) float32."""
@@ -298,12 +299,13 @@ class DescriptorField:
         nb = gather_neighbourhoods(kp.context(cfg.context_points), q, cfg.radius, cfg.max_tokens)
         pieces = nb.buckets(self.bucket_tokens)
         out = np.empty((len(q), cfg.out_dim), dtype=np.float32)
-        workers = min(self._workers(), len(pieces))
-        if workers > 1:
-            with ThreadPoolExecutor(workers) as pool:
-                values = list(pool.map(self._forward, [bucket for _, bucket in pieces]))
-        else:
-            values = [self._forward(bucket) for _, bucket in pieces]
+        workers = min(self.workers, len(pieces))
+        with nullcontext() if self.backend == "torch" else SINGLE_THREADED_BLAS:
+            if workers > 1:
+                with ThreadPoolExecutor(workers) as pool:
+                    values = list(pool.map(self._forward, [bucket for _, bucket in pieces]))
+            else:
+                values = [self._forward(bucket) for _, bucket in pieces]
         for (index, _), v in zip(pieces, values):
             out[index] = v
         return out

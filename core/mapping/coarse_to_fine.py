@@ -447,28 +447,33 @@ def merge_duplicates(cands: Candidates, roi_points: np.ndarray, distance: float)
 # ----------------------------------------------------------------------------------------
 
 def match_objects(warped_centroids: np.ndarray, roi_labels: list[str],
-                  reference: KeypointScene, threshold: float) -> list[int | None]:
-    """Hungarian matching of warped RoI centroids to reference centroids, same label only.
+                  reference: KeypointScene, threshold: float) -> list[list[int | None]]:
+    """Hungarian matching of warped RoI centroids to reference centroids, same label only,
+    for C candidates at once ((C, K, 3) centroids).
 
-    Returns, per RoI object, the matched reference object index or None (an outlier).
-    Only reference objects of the RoI's labels enter the cost matrix, beside one
-    prohibitive column per RoI object standing for all the others (they are
-    interchangeable), so a large reference costs no more than its relevant part.
+    Returns, per candidate and RoI object, the matched reference object index or
+    None (an outlier). Only reference objects of the RoI's labels enter the cost
+    matrix, beside one prohibitive column per RoI object standing for all the
+    others (they are interchangeable), so a large reference costs no more than
+    its relevant part; the cost matrices of all candidates are built at once.
     """
-    out: list[int | None] = [None] * len(roi_labels)
+    n_cands, n_roi = warped_centroids.shape[:2]
     groups = [reference.objects_by_label.get(label, np.zeros(0, dtype=np.int64)) for label in roi_labels]
     cols = np.unique(np.concatenate(groups)) if groups else np.zeros(0, dtype=np.int64)
     if len(cols) == 0:
-        return out
+        return [[None] * n_roi for _ in range(n_cands)]
     same = np.stack([np.isin(cols, g) for g in groups])                 # (RoI objects, columns)
-    diff = warped_centroids[:, None, :] - reference.centroids[cols][None, :, :]
-    cost = np.sqrt(np.einsum("rcx,rcx->rc", diff, diff))
-    cost = np.where(same, cost, UNMATCHABLE)
-    cost = np.hstack([cost, np.full((len(roi_labels), len(roi_labels)), UNMATCHABLE)])
-    rows, chosen = linear_sum_assignment(cost)
-    for r, c in zip(rows, chosen):
-        if c < len(cols) and cost[r, c] <= threshold:
-            out[r] = int(cols[c])
+    diff = warped_centroids[:, :, None, :] - reference.centroids[cols][None, None, :, :]
+    cost = np.full((n_cands, n_roi, len(cols) + n_roi), UNMATCHABLE)
+    cost[:, :, :len(cols)] = np.where(same, np.sqrt(np.einsum("crkx,crkx->crk", diff, diff)), UNMATCHABLE)
+    out: list[list[int | None]] = []
+    for matrix in cost:
+        rows, chosen = linear_sum_assignment(matrix)
+        match: list[int | None] = [None] * n_roi
+        for r, c in zip(rows, chosen):
+            if c < len(cols) and matrix[r, c] <= threshold:
+                match[r] = int(cols[c])
+        out.append(match)
     return out
 
 
@@ -692,8 +697,9 @@ class MapProblem:
                                                preset.wall_weight, preset.wall_cap))
 
 
-def _matches(problem: MapProblem, A: np.ndarray, b: np.ndarray, threshold: float) -> list[int | None]:
-    warped = problem.roi_centroids @ A.T + b
+def _matches(problem: MapProblem, cands: Candidates, threshold: float) -> list[list[int | None]]:
+    """Each candidate's matching of the RoI objects (``match_objects``)."""
+    warped = np.einsum("cij,kj->cki", cands.A(), problem.roi_centroids) + cands.b[:, None, :]
     labels = [problem.target.labels[i] for i in problem.roi]
     return match_objects(warped, labels, problem.reference, threshold)
 
@@ -718,10 +724,8 @@ def align_to_matches(cands: Candidates, c: int, src: np.ndarray, dst: np.ndarray
 def reseated(problem: MapProblem, cands: Candidates, preset: Preset) -> Candidates:
     """A copy of the candidates, each aligned to its matched centroids (where it has two)."""
     centroids = problem.roi_centroids
-    As = cands.A()
     seated = cands.take(np.arange(len(cands.cost)))
-    for c in range(len(cands.cost)):
-        match = _matches(problem, As[c], cands.b[c], preset.outlier_distance)
+    for c, match in enumerate(_matches(problem, cands, preset.outlier_distance)):
         pairs = [(k, j) for k, j in enumerate(match) if j is not None]
         if len(pairs) >= 2:
             align_to_matches(seated, c, centroids[[k for k, _ in pairs]],
@@ -799,8 +803,7 @@ def _inliers(problem: MapProblem, cands: Candidates, preset: Preset
     A candidate needs ``min_inliers`` inlier objects (all of a smaller RoI) and
     more than half of the RoI: one shared object is no analogy.
     """
-    As = cands.A()
-    matches = [_matches(problem, As[c], cands.b[c], preset.outlier_distance) for c in range(len(cands.cost))]
+    matches = _matches(problem, cands, preset.outlier_distance)
     inl = np.array([[m is not None for m in match] for match in matches],
                    dtype=bool).reshape(len(cands.cost), len(problem.roi))
     return inl, matches, inl.sum(axis=1) >= required_inliers(len(problem.roi), preset)
@@ -950,7 +953,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
 
     start = time.perf_counter()
     cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check)
-    matches = [_matches(problem, A, b, preset.outlier_distance) for A, b in zip(cands.A(), cands.b)]
+    matches = _matches(problem, cands, preset.outlier_distance)
     cands.context = relative_penalty(context.penalty(cands.A(), cands.b),
                                      np.array([sum(m is not None for m in match) for match in matches]))
     refine = time.perf_counter() - start

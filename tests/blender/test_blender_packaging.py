@@ -32,7 +32,7 @@ RUNTIME_PY = {
     *(f"scene_analogy_addon/operators/{m}.py" for m in (
         "__init__", "common", "export_json", "find", "labels", "transfer")),
     *(f"core/{m}.py" for m in ("__init__", "__main__", "errors", "estimator", "folders", "jsonio", "options",
-                               "preset")),
+                               "preset", "threads")),
     *(f"core/batch/{m}.py" for m in ("__init__", "manifest", "pool", "scene_job")),
     *(f"core/cli/{m}.py" for m in ("__init__", "batch", "estimator_options", "main", "transfer")),
     *(f"core/field/{m}.py" for m in ("__init__", "descriptor", "feature_cache", "forward", "keypoint_features")),
@@ -89,14 +89,19 @@ def scipy_pin(python: str) -> str:
     raise AssertionError(f"no scipy pin for Python {python}")
 
 
+# The pure-Python wheels the extension bundles (every platform, every Python)
+PURE_WHEELS = {"threadpoolctl"}
+
+
 def wheel_fields(name: str) -> tuple[str, str, str, tuple[str, ...]]:
-    """(distribution, version, Python as '3.13', platform tags) of a wheel file name."""
-    dist, version, py, _abi, platform = Path(name).name.removesuffix(".whl").split("-")
-    return dist, version, f"{py[2]}.{py[3:]}", tuple(platform.split("."))
+    """(distribution, version, Python as '3.13' or 'any', platform tags) of a wheel file name."""
+    dist, version, py, abi, platform = Path(name).name.removesuffix(".whl").split("-")
+    python = "any" if (py, abi, platform) == ("py3", "none", "any") else f"{py[2]}.{py[3:]}"
+    return dist, version, python, tuple(platform.split("."))
 
 
 def fits(platform: str, wheel: str) -> bool:
-    return any(PLATFORM_WHEEL[platform](tag) for tag in wheel_fields(wheel)[3])
+    return any(tag == "any" or PLATFORM_WHEEL[platform](tag) for tag in wheel_fields(wheel)[3])
 
 
 def test_the_main_job_needs_no_torch_or_pytest_and_holds_the_oldest_blender():
@@ -126,8 +131,9 @@ def test_license_file_is_the_gpl_3_text():
 
 
 def test_one_scipy_wheel_per_platform_and_supported_python_at_its_pinned_version():
-    names = [Path(w).name for w in manifest()["wheels"]]
-    assert {wheel_fields(n)[0] for n in names} == {"scipy"}          # Blender ships numpy; torch never
+    every = [Path(w).name for w in manifest()["wheels"]]
+    names = [n for n in every if wheel_fields(n)[0] == "scipy"]
+    assert {wheel_fields(n)[0] for n in every} == {"scipy", *PURE_WHEELS}   # Blender ships numpy; torch never
     assert all(wheel_fields(n)[1] == scipy_pin(wheel_fields(n)[2]) for n in names)
     assert sorted(manifest()["platforms"]) == ["linux-x64", "macos-arm64", "macos-x64", "windows-x64"]
     assert supported_pythons() == {"3.11", "3.13"}         # Blender 4.2-5.0: Python 3.11; 5.1+: Python 3.13
@@ -137,6 +143,15 @@ def test_one_scipy_wheel_per_platform_and_supported_python_at_its_pinned_version
     assert len(names) == len(PLATFORM_WHEEL) * len(supported_pythons())
 
 
+def test_the_pure_wheels_are_pure_and_at_their_pinned_version():
+    runtime = pins(ROOT / "requirements.txt")
+    pure = [Path(w).name for w in manifest()["wheels"] if wheel_fields(w)[0] in PURE_WHEELS]
+    assert sorted(wheel_fields(n)[0] for n in pure) == sorted(PURE_WHEELS)
+    for name in pure:
+        dist, version, python, _ = wheel_fields(name)
+        assert python == "any" and version == runtime[dist], name
+
+
 def test_one_validated_archive_per_platform_with_its_wheels_for_both_pythons(archives):
     assert sorted(a.name for a in archives) == sorted(f"scene_analogy-{manifest()['version']}-{p}.zip"
                                                       for p in PLATFORM_WHEEL)
@@ -144,7 +159,7 @@ def test_one_validated_archive_per_platform_with_its_wheels_for_both_pythons(arc
         platform = archive.stem.rsplit("-", 1)[1]
         wheels = [n for n in zipfile.ZipFile(archive).namelist() if n.endswith(".whl")]
         assert all(fits(platform, w) for w in wheels)
-        assert sorted(wheel_fields(w)[2] for w in wheels) == sorted(supported_pythons())
+        assert sorted(wheel_fields(w)[2] for w in wheels) == sorted([*supported_pythons(), *["any"] * len(PURE_WHEELS)])
 
 
 def test_the_build_replaces_only_its_own_archives(archives):
@@ -164,7 +179,8 @@ def test_archives_ship_runtime_code_only(archives):
         presets = {n for n in data if re.fullmatch(r"presets/[\w.-]+\.(json|npz)", n)}
         assert {"presets/default.json", "presets/field_trained.npz"} <= presets
         assert sorted(data - presets - RUNTIME_DATA) == []          # no model card, README, docs, tests
-        assert all(n.startswith("wheels/scipy-") for n in names if n.endswith(".whl"))
+        assert all(n.startswith(("wheels/scipy-", *(f"wheels/{d}-" for d in PURE_WHEELS)))
+                   for n in names if n.endswith(".whl"))
 
 
 def _relative_imports(source: str, module: PurePosixPath) -> list[str]:
@@ -226,6 +242,9 @@ def test_blender_installed_the_scipy_wheel_for_its_own_python_only(installed):
     assert wheel_info.name == f"scipy-{pin}.dist-info"
     tag = f"cp{sys.version_info[0]}{sys.version_info[1]}"
     assert f"Tag: {tag}-{tag}-" in (wheel_info / "WHEEL").read_text()
+    for dist in PURE_WHEELS:
+        [info] = (local / python / "site-packages").glob(f"{dist}-*.dist-info")
+        assert info.name == f"{dist}-{pins(ROOT / 'requirements.txt')[dist]}.dist-info"
 
 
 def _sys_path_uses(path: Path) -> list[str]:
