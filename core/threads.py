@@ -74,9 +74,9 @@ class SingleThreadedBlas:
             self._checked = True
             try:
                 from threadpoolctl import ThreadpoolController
-            except ImportError:
+                self._controller = ThreadpoolController()
+            except Exception:   # not installed, or it cannot read this process's libraries: speed only
                 return None
-            self._controller = ThreadpoolController()
         return self._controller
 
     def __enter__(self) -> "SingleThreadedBlas":
