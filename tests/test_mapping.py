@@ -561,6 +561,21 @@ def test_matching_on_the_roi_labels_alone_is_the_full_matching():
         assert match_objects(warped[None], roi_labels, kp, 1.5) == [full], trial
 
 
+def test_matching_many_candidates_in_pieces_is_matching_each_alone(monkeypatch):
+    """match_objects builds the cost matrices of a batch piece by piece: same matches."""
+    import core.mapping.coarse_to_fine as ctf
+    rng = np.random.default_rng(12)
+    labels = ["chair", "lamp", "desk"]
+    objects = tuple(SceneObject(f"r{j}", labels[j % 3], rng.uniform(0, 4, (5, 3))) for j in range(9))
+    kp, _ = build_keypoint_scene(Scene(objects))
+    roi_labels = ["chair", "chair", "desk"]
+    warped = rng.uniform(0, 4, (40, 3, 3))
+    alone = [ctf.match_objects(w[None], roi_labels, kp, 1.5)[0] for w in warped]
+    monkeypatch.setattr(ctf, "MATCH_BATCH_ENTRIES", 40)   # 3 x 6 entries each: two per piece
+    assert ctf.match_objects(warped, roi_labels, kp, 1.5) == alone
+    assert any(m != [None, None, None] for m in alone)
+
+
 @pytest.fixture(scope="module")
 def evaluation_like_pairs():
     from core.data.procedural import generate_room

@@ -446,6 +446,9 @@ def merge_duplicates(cands: Candidates, roi_points: np.ndarray, distance: float)
 # outlier objects (supplement A.2)
 # ----------------------------------------------------------------------------------------
 
+MATCH_BATCH_ENTRIES = 1 << 18   # cost-matrix entries built at once by ``match_objects`` (memory bound)
+
+
 def match_objects(warped_centroids: np.ndarray, roi_labels: list[str],
                   reference: KeypointScene, threshold: float) -> list[list[int | None]]:
     """Hungarian matching of warped RoI centroids to reference centroids, same label only,
@@ -463,17 +466,21 @@ def match_objects(warped_centroids: np.ndarray, roi_labels: list[str],
     if len(cols) == 0:
         return [[None] * n_roi for _ in range(n_cands)]
     same = np.stack([np.isin(cols, g) for g in groups])                 # (RoI objects, columns)
-    diff = warped_centroids[:, :, None, :] - reference.centroids[cols][None, None, :, :]
-    cost = np.full((n_cands, n_roi, len(cols) + n_roi), UNMATCHABLE)
-    cost[:, :, :len(cols)] = np.where(same, np.sqrt(np.einsum("crkx,crkx->crk", diff, diff)), UNMATCHABLE)
+    centroids = reference.centroids[cols][None, None, :, :]
     out: list[list[int | None]] = []
-    for matrix in cost:
-        rows, chosen = linear_sum_assignment(matrix)
-        match: list[int | None] = [None] * n_roi
-        for r, c in zip(rows, chosen):
-            if c < len(cols) and matrix[r, c] <= threshold:
-                match[r] = int(cols[c])
-        out.append(match)
+    step = max(1, MATCH_BATCH_ENTRIES // (n_roi * len(cols)))
+    for start in range(0, n_cands, step):
+        diff = warped_centroids[start:start + step, :, None, :] - centroids
+        cost = np.full((len(diff), n_roi, len(cols) + n_roi), UNMATCHABLE)
+        cost[:, :, :len(cols)] = np.where(same, np.sqrt(np.einsum("crkx,crkx->crk", diff, diff)),
+                                          UNMATCHABLE)
+        for matrix in cost:
+            rows, chosen = linear_sum_assignment(matrix)
+            match: list[int | None] = [None] * n_roi
+            for r, c in zip(rows, chosen):
+                if c < len(cols) and matrix[r, c] <= threshold:
+                    match[r] = int(cols[c])
+            out.append(match)
     return out
 
 
