@@ -4,7 +4,8 @@ Fixture: a region of 3 objects (50 keypoints each) mapped into a reference room
 of 30 objects, top-5 maps. Per backend: per-phase medians (in process, imports
 and weight loading excluded), the second estimate against the same reference,
 the field's achieved FLOP/s on the queries it actually evaluated against a
-matrix multiply measured in the same run (``metered.py``), and the total and
+matrix multiply measured in the same run (``metered.py``; with the field's bucket
+threads and whether the BLAS was kept to one thread, ``core/threads.py``), and the total and
 the field queries for references of 10 up to 1,000 objects (median and
 fastest of ``--repeats`` fresh estimators each). Then, with the
 numpy backend: cold, cached-on-disk (new process) and warm estimates
