@@ -74,6 +74,15 @@ def test_without_threadpoolctl_the_guard_changes_nothing_and_the_field_runs_one_
     assert field.workers == 1
 
 
+def test_the_field_takes_the_budget_up_to_its_bucket_thread_cap(monkeypatch):
+    field = DescriptorField(load_field(load_preset(None).field_path))
+    monkeypatch.setattr(descriptor, "thread_budget", lambda: 1)
+    assert field.workers == 1
+    monkeypatch.setattr(descriptor, "thread_budget", lambda: 64)
+    assert field.workers == descriptor.BUCKET_THREADS
+    assert DescriptorField(field.weights, threads=6).workers == 6          # asked for: given
+
+
 def test_the_field_gives_the_same_values_on_any_number_of_threads_and_leaves_the_blas_alone(pair):
     kp, _ = build_keypoint_scene(pair[1])
     q = np.concatenate([kp.points, kp.points[::3] + 0.05])

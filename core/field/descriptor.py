@@ -237,6 +237,15 @@ def torch_available() -> bool:
     return True
 
 
+# Bucket threads by default at most: each holds the GIL for part of every bucket, so more
+# of them scale less and keep another Python thread (Blender's UI) waiting longer. On 2
+# cores, 3 x 8,000 queries took 1.20 s with 2 threads, 1.40 s with 4 and 1.61 s with 8,
+# while a thread waking every millisecond waited 1.6, 3.8 and 7.8 ms (99th percentile);
+# with the old single thread and a 2-thread BLAS, 2.38 s and 0.5 ms. More cores than 2 are
+# unmeasured: the cap bounds that wait where they are many.
+BUCKET_THREADS = 4
+
+
 @dataclass(frozen=True)
 class DescriptorField:
     """The learned field as a callable on (scene keypoints, query points).
@@ -246,10 +255,10 @@ class DescriptorField:
     evaluated in buckets of one neighbour count (``Neighbourhoods.buckets``) of
     about ``bucket_tokens`` tokens each. The numpy backend keeps the BLAS to one
     thread and spreads the buckets over ``threads`` threads (0: the process's
-    ``thread_budget``), see ``core/threads.py``; where the BLAS cannot be kept
-    to one thread (no threadpoolctl) the buckets run one at a time, as two
-    levels of threads were twice as slow as one. The results do not depend on
-    the number of threads.
+    ``thread_budget``, at most ``BUCKET_THREADS``), see ``core/threads.py``;
+    where the BLAS cannot be kept to one thread (no threadpoolctl) the buckets
+    run one at a time, as two levels of threads were twice as slow as one. The
+    results do not depend on the number of threads.
     """
 
     weights: FieldWeights
@@ -290,7 +299,7 @@ class DescriptorField:
         """The threads ``describe`` spreads the buckets over."""
         if self.backend == "torch" or not SINGLE_THREADED_BLAS.active:
             return 1
-        return self.threads or thread_budget()
+        return self.threads or min(thread_budget(), BUCKET_THREADS)
 
     def describe(self, kp: "KeypointScene", queries: np.ndarray) -> np.ndarray:
         """D(q; S, r) for (Q, 3) queries, (Q, out_dim) float32."""
