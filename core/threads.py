@@ -52,8 +52,8 @@ class SingleThreadedBlas:
     The BLAS thread count belongs to the process, not to a thread, so there is
     one instance per process (``SINGLE_THREADED_BLAS``): callers on several
     threads share one limit, set when the first enters and restored when the
-    last leaves. Without ``threadpoolctl`` it changes nothing and ``active`` is
-    False.
+    last leaves. Without ``threadpoolctl``, or where it finds no BLAS it can set,
+    it changes nothing and ``active`` is False.
     """
 
     def __init__(self) -> None:
@@ -74,9 +74,12 @@ class SingleThreadedBlas:
             self._checked = True
             try:
                 from threadpoolctl import ThreadpoolController
-                self._controller = ThreadpoolController()
+                controller = ThreadpoolController()
+                found = any(lib["user_api"] == "blas" for lib in controller.info())
             except Exception:   # not installed, or it cannot read this process's libraries: speed only
                 return None
+            # a BLAS it cannot set (Apple's Accelerate, a vendor build) keeps its own threads
+            self._controller = controller if found else None
         return self._controller
 
     def __enter__(self) -> "SingleThreadedBlas":

@@ -83,6 +83,20 @@ def test_the_field_takes_the_budget_up_to_its_bucket_thread_cap(monkeypatch):
     assert DescriptorField(field.weights, threads=6).workers == 6          # asked for: given
 
 
+def test_a_blas_threadpoolctl_cannot_set_leaves_the_guard_inactive(monkeypatch):
+    import threadpoolctl
+
+    class NoBlas(threadpoolctl.ThreadpoolController):
+        def info(self):
+            return [lib for lib in super().info() if lib["user_api"] != "blas"]
+
+    monkeypatch.setattr(threadpoolctl, "ThreadpoolController", NoBlas)
+    guard = SingleThreadedBlas()
+    assert not guard.active
+    with guard:
+        pass
+
+
 def test_the_field_gives_the_same_values_on_any_number_of_threads_and_leaves_the_blas_alone(pair):
     kp, _ = build_keypoint_scene(pair[1])
     q = np.concatenate([kp.points, kp.points[::3] + 0.05])
