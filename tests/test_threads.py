@@ -107,3 +107,13 @@ def test_the_field_gives_the_same_values_on_any_number_of_threads_and_leaves_the
     assert SINGLE_THREADED_BLAS.active and DescriptorField(weights, threads=2).workers == 2
     np.testing.assert_array_equal(one, two)
     assert _blas_threads() == before
+
+
+def test_the_responsiveness_benchmark_times_the_field_and_the_waiting_thread(pair):
+    from core.bench.responsiveness import measure
+
+    kp, _ = build_keypoint_scene(pair[1])
+    field = DescriptorField(load_field(load_preset(None).field_path), threads=2)
+    run = measure(field, kp, np.concatenate([kp.points] * 3), rounds=2)
+    assert run["seconds"] > 0
+    assert 0 <= run["wait_ms_p50"] <= run["wait_ms_p99"] <= run["wait_ms_max"]

@@ -242,7 +242,7 @@ def torch_available() -> bool:
 # cores, 3 x 8,000 queries took 1.20 s with 2 threads, 1.40 s with 4 and 1.61 s with 8,
 # while a thread waking every millisecond waited 1.6, 3.8 and 7.8 ms (99th percentile);
 # with the old single thread and a 2-thread BLAS, 2.38 s and 0.5 ms. More cores than 2 are
-# unmeasured: the cap bounds that wait where they are many.
+# unmeasured: the cap bounds that wait where they are many (python -m core.bench.responsiveness).
 BUCKET_THREADS = 4
 
 
