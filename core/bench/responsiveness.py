@@ -26,30 +26,30 @@ from .fixture import fixture
 TICK_S = 0.001
 
 
-def ticker_delays(stop: threading.Event) -> list[float]:
-    """Run a thread that sleeps ``TICK_S`` until ``stop``; returns the list it fills with
-    each wake-up's delay (seconds)."""
-    delays: list[float] = []
-
+def ticker(stop: threading.Event, delays: list[float]) -> threading.Thread:
+    """A started thread that sleeps ``TICK_S`` until ``stop``, appending each wake-up's
+    delay (seconds) to ``delays``."""
     def tick() -> None:
         while not stop.is_set():
             start = time.perf_counter()
             time.sleep(TICK_S)
             delays.append(time.perf_counter() - start - TICK_S)
 
-    threading.Thread(target=tick, daemon=True).start()
-    return delays
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    return thread
 
 
 def measure(field: DescriptorField, kp, queries: np.ndarray, rounds: int) -> dict[str, float]:
     field.describe(kp, queries[:200])                   # warm-up: weights fused, pools started
-    stop = threading.Event()
-    delays = ticker_delays(stop)
+    stop, delays = threading.Event(), []
+    waiting = ticker(stop, delays)
     start = time.perf_counter()
     for _ in range(rounds):
         field.describe(kp, queries)
     seconds = time.perf_counter() - start
     stop.set()
+    waiting.join()
     ms = np.array(delays or [0.0]) * 1e3
     return {"seconds": round(seconds, 3), "wait_ms_p50": round(float(np.percentile(ms, 50)), 2),
             "wait_ms_p99": round(float(np.percentile(ms, 99)), 2), "wait_ms_max": round(float(ms.max()), 2)}

@@ -811,8 +811,7 @@ def _inliers(problem: MapProblem, cands: Candidates, preset: Preset
     more than half of the RoI: one shared object is no analogy.
     """
     matches = _matches(problem, cands, preset.outlier_distance)
-    inl = np.array([[m is not None for m in match] for match in matches],
-                   dtype=bool).reshape(len(cands.cost), len(problem.roi))
+    inl = _matched(problem, matches)
     return inl, matches, inl.sum(axis=1) >= required_inliers(len(problem.roi), preset)
 
 
@@ -961,14 +960,14 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     start = time.perf_counter()
     cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check)
     matches = _matches(problem, cands, preset.outlier_distance)
-    cands.context = relative_penalty(context.penalty(cands.A(), cands.b),
-                                     np.array([sum(m is not None for m in match) for match in matches]))
+    count = _matched(problem, matches).sum(axis=1)
+    cands.context = relative_penalty(context.penalty(cands.A(), cands.b), count)
     refine = time.perf_counter() - start
     progress(0.7, "local displacements")
 
     start = time.perf_counter()
     order = (_best_per_place(cands, place, preset) if places
-             else _best_distinct(cands, matches, problem.roi_points, problem.roi_classes, top_k,
+             else _best_distinct(cands, count, problem.roi_points, problem.roi_classes, top_k,
                                  preset))
     cands, matches = cands.take(order), [matches[c] for c in order]
     weight = _point_weight(problem, _matched(problem, matches))
@@ -999,14 +998,14 @@ def relative_penalty(penalty: np.ndarray, count: np.ndarray) -> np.ndarray:
     return np.maximum(penalty - best, 0.0)
 
 
-def _best_distinct(cands: Candidates, matches: list[list[int | None]], roi_points: np.ndarray,
+def _best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
                    roi_classes: np.ndarray, top_k: int, preset: Preset) -> np.ndarray:
     """The refined candidates worth a local stage: the best distinct ones, one spare.
 
     Best is ``selection.preferred_order`` on the rank (full matches before
-    partial ones), among those ranked below rho_valid (or the best one).
+    partial ones; ``count`` (C,) matched RoI objects), among those ranked below
+    rho_valid (or the best one).
     """
-    count = np.array([sum(m is not None for m in match) for match in matches])
     warped = cands.warp(roi_points)
     order = preferred_order(count, cands.rank, cands.A(), warped, roi_classes, preset.tie_tolerance)
     order = order[cands.rank[order] < preset.rho_valid] if np.any(cands.rank < preset.rho_valid) \
