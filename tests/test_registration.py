@@ -1,85 +1,74 @@
-"""Per-object registration: the orientation snap recovers known turns, the box fit matches a
-differently shaped counterpart's extent, round objects keep their turn, unmatched objects stay."""
+"""Per-object registration (mapping/registration.py) and re-seating on matched centroids."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from core.data.synthetic import box_surface_points
 from core.geometry.rigid import planar_rotation
-from core.mapping.registration import (
-    RegistrationSettings,
-    box_fit,
-    footprint_angle,
-    register_object,
-    register_objects,
-    snap_orientation,
-)
+from core.mapping.coarse_to_fine import Candidates, align_to_matches
+from core.mapping.registration import (Counterpart, RegistrationSettings, footprint,
+                                       register_object, register_objects)
 
 
-def turned(points: np.ndarray, angle: float, shift: tuple[float, float]) -> np.ndarray:
-    out = points.copy()
-    out[:, :2] = points[:, :2] @ planar_rotation(angle).T + np.asarray(shift)
-    return out
+def box_points(size: tuple[float, float, float], yaw: float, centre: tuple[float, float, float],
+               rng: np.random.Generator, n: int = 60) -> np.ndarray:
+    """Points on the surface of a box, turned by ``yaw`` about its centre."""
+    unit = rng.uniform(-0.5, 0.5, (n, 3))
+    face = rng.integers(0, 3, n)
+    unit[np.arange(n), face] = np.where(rng.random(n) < 0.5, -0.5, 0.5)
+    pts = unit * np.asarray(size)
+    pts[:, :2] = pts[:, :2] @ planar_rotation(yaw).T
+    return pts + np.asarray(centre)
 
 
-def box(size: tuple[float, float, float], seed: int, count: int = 60) -> np.ndarray:
-    pts = box_surface_points(np.asarray(size), count, np.random.default_rng(seed))
-    pts[:, 2] += size[2] / 2
-    return pts
+@pytest.mark.parametrize("yaw", [0.0, 0.3, 1.2, -0.7])
+def test_footprint_finds_the_box_orientation_and_elongation(yaw):
+    pts = box_points((2.0, 1.0, 0.5), yaw, (1.0, -2.0, 0.25), np.random.default_rng(0), 400)
+    fp = footprint(pts)
+    assert np.isclose(fp.angle, np.mod(yaw, np.pi / 2), atol=0.05)
+    assert fp.elongation > 1.15
 
 
-def test_snap_recovers_a_turn_and_shift_of_a_resampled_object():
-    """Counterpart: the same box, other samples, turned 20 degrees and moved 0.25 m."""
-    dst = turned(box((1.2, 0.6, 0.8), 1), np.radians(20.0), (0.25, 0.1))
-    src = box((1.2, 0.6, 0.8), 2)
-    moved = register_object(src, dst, RegistrationSettings())
-    truth = turned(src, np.radians(20.0), (0.25, 0.1))
-    assert np.mean(np.linalg.norm(moved - truth, axis=1)) < 0.03
+def test_a_turned_and_shrunk_copy_is_registered_onto_its_counterpart_box():
+    rng = np.random.default_rng(1)
+    dst = box_points((1.6, 0.8, 0.75), 0.4, (3.0, 1.0, 0.375), rng, 200)
+    # the map left the object 0.25 rad off, 10 % small and 5 cm away
+    src = box_points((1.44, 0.72, 0.675), 0.15, (3.05, 1.0, 0.3375), rng, 200)
+    out = register_object(src, Counterpart(dst), RegistrationSettings())
+    assert np.isclose(footprint(out).angle, footprint(dst).angle, atol=0.02)
+    for axis in range(3):
+        assert np.isclose(np.ptp(out[:, axis]), np.ptp(dst[:, axis]), rtol=0.05)
+    assert np.allclose(out.mean(axis=0)[:2], dst.mean(axis=0)[:2], atol=0.05)
 
 
-def test_round_footprints_and_large_turns_are_not_snapped():
-    disc = np.random.default_rng(3).normal(size=(80, 3))
-    disc[:, :2] /= np.linalg.norm(disc[:, :2], axis=1, keepdims=True)
-    square = box((1.0, 0.5, 0.5), 4)
-    assert np.array_equal(snap_orientation(disc, turned(disc, 0.3, (0.0, 0.0)), RegistrationSettings()), disc)
-    quarter_off = turned(square, np.radians(44.0), (0.0, 0.0))
-    settings = RegistrationSettings(max_turn=np.radians(30.0))
-    assert np.array_equal(snap_orientation(square, quarter_off, settings), square)
-
-
-def test_footprint_angle_of_a_turned_rectangle():
-    assert footprint_angle(turned(box((1.5, 0.5, 0.5), 0), 0.3, (2.0, 1.0))) == pytest.approx(0.3, abs=0.03)
-    assert footprint_angle(turned(box((1.5, 0.5, 0.5), 0), 0.3 + np.pi / 2, (0.0, 0.0))) == \
-        pytest.approx(0.3, abs=0.03)
-
-
-def test_box_fit_fills_a_differently_shaped_counterpart():
-    """A counterpart 20 % wider and 10 % lower: each axis of the extent is mapped onto it."""
-    src = box((1.0, 0.5, 1.0), 3)
-    dst = turned(box((1.2, 0.5, 0.9), 4), 0.2, (0.5, 0.0))
-    src_turned = turned(src, 0.2, (0.45, 0.05))
-    fitted = box_fit(src_turned, dst, (0.67, 1.5))
-    rot = planar_rotation(-0.2)
-    u = (fitted[:, :2] - [0.5, 0.0]) @ rot.T
-    np.testing.assert_allclose(np.ptp(u, axis=0), [1.2, 0.5], atol=0.03)
-    assert np.ptp(fitted[:, 2]) == pytest.approx(np.ptp(dst[:, 2]), abs=1e-9)
-    np.testing.assert_allclose(u.min(axis=0) + u.max(axis=0), 0.0, atol=0.03)
-
-
-def test_box_fit_scale_is_bounded():
-    src, dst = box((1.0, 1.0, 1.0), 5), box((3.0, 1.0, 1.0), 6)
-    fitted = box_fit(src, dst, (0.67, 1.5))
-    assert max(np.ptp(fitted[:, :2], axis=0)) == pytest.approx(1.5, abs=0.02)
-
-
-def test_register_objects_moves_only_matched_objects():
-    a, b = box((1.0, 0.6, 0.7), 7), box((0.5, 0.5, 0.9), 8) + [2.0, 0.0, 0.0]
-    mapped = np.concatenate([a, b])
+def test_unmatched_objects_stay_and_one_counterpart_serves_every_candidate():
+    rng = np.random.default_rng(2)
+    a = box_points((1.0, 0.5, 0.5), 0.0, (0.0, 0.0, 0.25), rng)
+    b = box_points((0.4, 0.4, 0.9), 0.0, (2.0, 0.0, 0.45), rng)
+    mapped = np.vstack([a, b])
     owner = np.repeat([0, 1], [len(a), len(b)])
-    target_a = turned(box((1.0, 0.6, 0.7), 9), 0.15, (0.2, -0.1))
-    out = register_objects(mapped, owner, [target_a, None], RegistrationSettings())
-    np.testing.assert_array_equal(out[owner == 1], b)
-    truth = turned(a, 0.15, (0.2, -0.1))
-    assert np.mean(np.linalg.norm(out[owner == 0] - truth, axis=1)) < 0.06
-    assert np.array_equal(register_object(a[:2], target_a, RegistrationSettings()), a[:2])
+    counterpart = Counterpart(box_points((1.2, 0.6, 0.5), 0.1, (0.1, 0.0, 0.25), rng))
+    out = register_objects(mapped, owner, [counterpart, None], RegistrationSettings())
+    assert np.array_equal(out[owner == 1], b)
+    assert not np.allclose(out[owner == 0], a)
+    again = register_objects(mapped, owner, [counterpart, None], RegistrationSettings())
+    assert np.array_equal(out, again)
+    assert "footprint" in counterpart.__dict__          # computed once, then kept
+
+
+def test_re_seating_recovers_the_turn_and_shift_from_two_or_more_matches():
+    rng = np.random.default_rng(3)
+    src = rng.uniform(-2, 2, (4, 3))
+    yaw, shift = 0.7, np.array([1.5, -0.5, 0.0])
+    dst = src.copy()
+    dst[:, :2] = src[:, :2] @ planar_rotation(yaw).T + shift[:2]
+    cands = Candidates(yaw=np.array([0.0, 0.2, 0.0]), sigma=np.ones((3, 3)), mirror=np.zeros(3, bool),
+                       b=np.zeros((3, 3)), cost=np.zeros(3), context=np.zeros(3))
+    matched = np.array([[True, True, True, True], [True, False, True, False], [True, False, False, False]])
+    out = align_to_matches(cands, src, np.repeat(dst[None], 3, axis=0), matched)
+    for c in (0, 1):
+        assert np.isclose(out.yaw[c], yaw) and np.allclose(out.b[c, :2], shift[:2])
+        warped = out.warp(src)[c]
+        assert np.allclose(warped[matched[c], :2], dst[matched[c], :2])
+    assert out.yaw[2] == 0.0 and np.all(out.b[2] == 0.0)      # one match: left as it was
+    assert cands.yaw[1] == 0.2                                 # the input is not modified

@@ -52,7 +52,7 @@ from ..preset import Preset
 from ..scene.keypoints import KeypointScene
 from ..scene.labels import class_index
 from .places import choose_places, distinct_places
-from .registration import RegistrationSettings, register_objects
+from .registration import Counterpart, RegistrationSettings, register_objects
 from .scenemap import SceneMap, tps_fittable
 from .selection import matched_count, preferred_order
 from .walls import WallTerm
@@ -395,20 +395,21 @@ def affine_pool(target: KeypointScene, roi: list[int], reference: KeypointScene,
     mirrors = [False, True] if preset.mirrors else [False]
     dz = floor_height(reference.points) - floor_height(target.points)
     lo, hi = preset.init_scale_range
+    shape: dict[int, tuple[float, float, np.ndarray]] = {}   # reference object -> radius, yaw, centre
     rows = []
     for i in roi:
         ti = target.points_of(i)
-        ci = ti.mean(axis=0)
-        for j, label in enumerate(reference.labels):
-            if label != target.labels[i]:
-                continue
-            rj = reference.points_of(j)
-            s = float(np.clip(horizontal_radius(rj) / horizontal_radius(ti), lo, hi))
-            cj = rj.mean(axis=0)
+        ci, radius = ti.mean(axis=0), horizontal_radius(ti)
+        src_yaw = {mirror: principal_yaw(ti * np.array([-1.0, 1.0, 1.0]) if mirror else ti)
+                   for mirror in mirrors}
+        for j in reference.objects_by_label.get(target.labels[i], ()):
+            if j not in shape:
+                rj = reference.points_of(j)
+                shape[j] = horizontal_radius(rj), principal_yaw(rj), rj.mean(axis=0)
+            r_radius, r_yaw, cj = shape[j]
+            s = float(np.clip(r_radius / radius, lo, hi))
             for mirror in mirrors:
-                src = ti * np.array([-1.0, 1.0, 1.0]) if mirror else ti
-                offset = principal_yaw(rj) - principal_yaw(src)
-                for yaw in offset + steps:
+                for yaw in (r_yaw - src_yaw[mirror]) + steps:
                     rows.append((yaw, s, mirror, ci, cj))
     if not rows:
         return Candidates(np.zeros(0), np.zeros((0, 3)), np.zeros(0, bool), np.zeros((0, 3)),
@@ -711,33 +712,42 @@ def _matches(problem: MapProblem, cands: Candidates, threshold: float) -> list[l
     return match_objects(warped, labels, problem.reference, threshold)
 
 
-def align_to_matches(cands: Candidates, c: int, src: np.ndarray, dst: np.ndarray) -> None:
-    """Re-seat candidate ``c`` (yaw, planar translation) on matched object centroids.
+def align_to_matches(cands: Candidates, src: np.ndarray, dst: np.ndarray, matched: np.ndarray
+                     ) -> Candidates:
+    """The candidates re-seated (yaw, planar translation) on their matched object centroids.
 
-    2-D Procrustes with the candidate's mirror and scale fixed: the inlier objects
-    found by the Hungarian matching pin the initial map down better than the one
-    object pair it was generated from. Needs two matches or more.
+    2-D Procrustes with each candidate's mirror and scale fixed: the inlier
+    objects found by the Hungarian matching pin the initial map down better than
+    the one object pair it was generated from. ``src`` (K, 3) are the RoI
+    centroids, ``dst`` (C, K, 3) each candidate's matched reference centroids and
+    ``matched`` (C, K) which of them exist; a candidate with fewer than two
+    matches stays as it is.
     """
-    m = np.array([-1.0 if cands.mirror[c] else 1.0, 1.0, 1.0])
-    u = (src * cands.sigma[c] * m)[:, :2]
-    v = dst[:, :2]
-    uc, vc = u - u.mean(axis=0), v - v.mean(axis=0)
-    yaw = float(yaw_of((uc.T @ vc).T))
-    r = planar_rotation(yaw)
-    cands.yaw[c] = yaw
-    cands.b[c, :2] = v.mean(axis=0) - r @ u.mean(axis=0)
+    out = cands.take(np.arange(len(cands.cost)))
+    seat = np.flatnonzero(matched.sum(axis=1) >= 2)
+    if len(seat) == 0:
+        return out
+    m = np.ones((len(seat), 3))
+    m[:, 0] = np.where(cands.mirror[seat], -1.0, 1.0)
+    w = matched[seat].astype(np.float64)[:, :, None]
+    u = (src[None] * (cands.sigma[seat] * m)[:, None, :])[..., :2]       # (S, K, 2)
+    v = np.where(w > 0, dst[seat], 0.0)[..., :2]
+    n = w.sum(axis=1)
+    mu, mv = (w * u).sum(axis=1) / n, (w * v).sum(axis=1) / n
+    cross = np.einsum("ski,skj->sij", w * (v - mv[:, None]), u - mu[:, None])   # sum dst src^T
+    yaw = yaw_of(cross)
+    out.yaw[seat] = yaw
+    out.b[seat, :2] = mv - np.einsum("sij,sj->si", planar_rotation(yaw), mu)
+    return out
 
 
 def reseated(problem: MapProblem, cands: Candidates, preset: Preset) -> Candidates:
     """A copy of the candidates, each aligned to its matched centroids (where it has two)."""
-    centroids = problem.roi_centroids
-    seated = cands.take(np.arange(len(cands.cost)))
-    for c, match in enumerate(_matches(problem, cands, preset.outlier_distance)):
-        pairs = [(k, j) for k, j in enumerate(match) if j is not None]
-        if len(pairs) >= 2:
-            align_to_matches(seated, c, centroids[[k for k, _ in pairs]],
-                             problem.reference.centroids[[j for _, j in pairs]])
-    return seated
+    matches = _matches(problem, cands, preset.outlier_distance)
+    matched = _matched(problem, matches)
+    index = np.array([[j if j is not None else 0 for j in match] for match in matches],
+                     dtype=np.int64).reshape(matched.shape)
+    return align_to_matches(cands, problem.roi_centroids, problem.reference.centroids[index], matched)
 
 
 def reseat_on_matches(problem: MapProblem, cands: Candidates, cost_fn: MapCost,
@@ -978,9 +988,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
         offsets = _registered(problem, base + offsets, matches, preset) - base
     delta = (optimise_displacements(base, weight, cost_fn, preset, check, offsets)
              if preset.local_steps > 0 else offsets)
-    As = cands.A()
-    maps = [_final_map(problem, cost_fn, As[c], cands.b[c], delta[c], weight[c], cands.cost[c],
-                       cands.context[c], matches[c], preset) for c in range(len(cands.cost))]
+    maps = _final_maps(problem, cost_fn, cands, delta, weight, matches, preset)
     local = time.perf_counter() - start
     chosen = (distinct_places(maps, top_k, preset.rho_valid) if places
               else distinct_valid(maps, top_k, preset, problem.roi_classes))
@@ -1031,43 +1039,53 @@ def _registered(problem: MapProblem, mapped: np.ndarray, matches: list[list[int 
     """Each candidate's mapped RoI points (C, N, 3), every matched object registered onto
     its counterpart's keypoints (``registration.register_objects``)."""
     settings = RegistrationSettings(scale_range=preset.register_scale_range)
+    matched = {j for match in matches for j in match if j is not None}
+    counterpart = {j: Counterpart(problem.reference.points_of(j)) for j in sorted(matched)}
     out = np.empty_like(mapped)
     for c, match in enumerate(matches):
-        counterparts = [None if j is None else problem.reference.points_of(j) for j in match]
-        out[c] = register_objects(mapped[c], problem.roi_owner, counterparts, settings)
+        out[c] = register_objects(mapped[c], problem.roi_owner,
+                                  [None if j is None else counterpart[j] for j in match], settings)
     return out
 
 
-def _final_map(problem: MapProblem, cost_fn: MapCost, A: np.ndarray, b: np.ndarray,
-               delta: np.ndarray, weight: np.ndarray, affine_cost: float, context: float,
-               match: list[int | None], preset: Preset) -> SceneMap:
-    """Fit the TPS to the inliers' displacements; keep it only if it lowers the cost.
+def _final_maps(problem: MapProblem, cost_fn: MapCost, cands: Candidates, delta: np.ndarray,
+                weight: np.ndarray, matches: list[list[int | None]], preset: Preset) -> list[SceneMap]:
+    """Per candidate, fit the TPS to the inliers' displacements; keep it only if it lowers
+    the cost.
 
     With registered objects the TPS is always kept: it carries each object onto
     its counterpart, which Eq. 6 judges poorly for two different shapes (the
-    closing note of issue 4). The map's cost is Eq. 6 plus its (relative)
-    context penalty.
+    closing note of issue 4). A map's cost is Eq. 6 plus its (relative)
+    context penalty; the TPS maps of all candidates are costed in one batch.
     """
-    inlier = weight > 0
-    affine_only = SceneMap(A=A, b=b, control_points=np.zeros((0, 3)),
-                           displacements=np.zeros((0, 3)), smoothing=preset.tps_smoothing)
-    candidates = [(affine_cost, affine_only)]
-    if np.any(delta[inlier]) and tps_fittable(problem.roi_points[inlier]):
-        local = SceneMap(A=A, b=b, control_points=problem.roi_points[inlier],
-                         displacements=delta[inlier], smoothing=preset.tps_smoothing)
-        cost, _ = cost_fn.per_point(local.apply(problem.roi_points)[None], with_gradient=False)
-        candidates.append((float(np.sum(cost[0] * weight) / np.sum(weight)), local))
-        if preset.register_objects:         # the correspondences decide, not Eq. 6
-            candidates = candidates[1:]
-    cost, chosen = min(candidates, key=lambda cm: cm[0])
-    mapped = chosen.apply(problem.roi_points)
-    matches = {problem.target.object_ids[problem.roi[k]]:
-               (problem.reference.object_ids[m] if m is not None else None)
-               for k, m in enumerate(match)}
-    return SceneMap(A=A, b=b, control_points=chosen.control_points,
-                    displacements=chosen.displacements, smoothing=preset.tps_smoothing,
-                    cost=float(cost + context), matches=matches, roi_points=problem.roi_points.copy(),
-                    mapped_points=mapped)
+    As, points = cands.A(), problem.roi_points
+    local: dict[int, SceneMap] = {}
+    for c in range(len(cands.cost)):
+        inlier = weight[c] > 0
+        if np.any(delta[c][inlier]) and tps_fittable(points[inlier]):
+            local[c] = SceneMap(A=As[c], b=cands.b[c], control_points=points[inlier],
+                                displacements=delta[c][inlier], smoothing=preset.tps_smoothing)
+    fitted = list(local)
+    mapped = {c: local[c].apply(points) for c in fitted}
+    if fitted:
+        per_point, _ = cost_fn.per_point(np.stack([mapped[c] for c in fitted]), with_gradient=False)
+        local_cost = dict(zip(fitted, np.sum(per_point * weight[fitted], axis=1)
+                              / np.sum(weight[fitted], axis=1)))
+    out = []
+    for c, match in enumerate(matches):
+        keep_local = c in local and (preset.register_objects or local_cost[c] < cands.cost[c])
+        chosen = local[c] if keep_local else SceneMap(
+            A=As[c], b=cands.b[c], control_points=np.zeros((0, 3)), displacements=np.zeros((0, 3)),
+            smoothing=preset.tps_smoothing)
+        cost = float(local_cost[c]) if keep_local else float(cands.cost[c])
+        pairs = {problem.target.object_ids[problem.roi[k]]:
+                 (problem.reference.object_ids[m] if m is not None else None)
+                 for k, m in enumerate(match)}
+        out.append(SceneMap(A=As[c], b=cands.b[c], control_points=chosen.control_points,
+                            displacements=chosen.displacements, smoothing=preset.tps_smoothing,
+                            cost=cost + float(cands.context[c]), matches=pairs, roi_points=points.copy(),
+                            mapped_points=mapped[c] if keep_local else points @ As[c].T + cands.b[c]))
+    return out
 
 
 def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes: np.ndarray

@@ -30,6 +30,7 @@ thin-plate spline of Eq. 4 then interpolates between objects
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -48,10 +49,9 @@ class RegistrationSettings:
 
 def _rectangle_areas(hull: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """Area of the bounding rectangle of ``hull`` (K, 2) in the frame turned by each angle."""
-    out = np.empty(len(angles))
-    for i, a in enumerate(angles):
-        out[i] = float(np.prod(np.ptp(hull @ planar_rotation(-a).T, axis=0)))
-    return out
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    x, y = hull[None, :, 0], hull[None, :, 1]
+    return np.ptp(c * x + s * y, axis=1) * np.ptp(c * y - s * x, axis=1)
 
 
 @dataclass(frozen=True)
@@ -75,9 +75,16 @@ def footprint(points: np.ndarray) -> Footprint:
     return Footprint(float(angles[best]), float(diagonal / max(areas[best], 1e-12)))
 
 
-def footprint_angle(points: np.ndarray) -> float:
-    """Orientation in [0, pi/2) of the minimum-area rectangle around the points' footprint."""
-    return footprint(points).angle
+@dataclass(frozen=True)
+class Counterpart:
+    """A matched reference object's keypoints, with its footprint computed once (every
+    candidate map that matches the object registers onto the same one)."""
+
+    points: np.ndarray
+
+    @cached_property
+    def footprint(self) -> Footprint:
+        return footprint(self.points)
 
 
 def turned_about_centre(points: np.ndarray, turn: float) -> np.ndarray:
@@ -90,12 +97,12 @@ def turned_about_centre(points: np.ndarray, turn: float) -> np.ndarray:
     return out
 
 
-def snap_orientation(src: np.ndarray, dst: np.ndarray, settings: RegistrationSettings
+def snap_orientation(src: np.ndarray, dst: Counterpart, settings: RegistrationSettings
                      ) -> np.ndarray:
     """``src`` turned about its centroid by the smallest turn (modulo a quarter turn) that
     lines its footprint rectangle up with ``dst``'s; unchanged when either is round or the
     turn exceeds ``max_turn`` (the map's own turn is then trusted)."""
-    f_src, f_dst = footprint(src), footprint(dst)
+    f_src, f_dst = footprint(src), dst.footprint
     if min(f_src.elongation, f_dst.elongation) < settings.min_elongation:
         return src.copy()
     turn = float(np.mod(f_dst.angle - f_src.angle + np.pi / 4, np.pi / 2) - np.pi / 4)
@@ -104,17 +111,17 @@ def snap_orientation(src: np.ndarray, dst: np.ndarray, settings: RegistrationSet
     return turned_about_centre(src, turn)
 
 
-def box_fit(src: np.ndarray, dst: np.ndarray, scale_range: tuple[float, float]) -> np.ndarray:
+def box_fit(src: np.ndarray, dst: Counterpart, scale_range: tuple[float, float]) -> np.ndarray:
     """``src`` with each axis of its extent mapped onto ``dst``'s, in ``dst``'s footprint frame.
 
     Horizontal axes: the counterpart's minimum-area rectangle; vertical: the
     bottom and top. Per axis, an interval [a0, a1] goes to [b0, b1] (scale
     bounded by ``scale_range``, centred).
     """
-    rot = planar_rotation(footprint_angle(dst))
+    rot = planar_rotation(dst.footprint.angle)
     to_frame = np.eye(3)
     to_frame[:2, :2] = rot.T
-    u, v = src @ to_frame.T, dst @ to_frame.T
+    u, v = src @ to_frame.T, dst.points @ to_frame.T
     lo_u, hi_u = u.min(axis=0), u.max(axis=0)
     lo_v, hi_v = v.min(axis=0), v.max(axis=0)
     scale = np.clip((hi_v - lo_v) / np.maximum(hi_u - lo_u, 1e-6), *scale_range)
@@ -122,20 +129,20 @@ def box_fit(src: np.ndarray, dst: np.ndarray, scale_range: tuple[float, float]) 
     return fitted @ to_frame
 
 
-def register_object(src: np.ndarray, dst: np.ndarray, settings: RegistrationSettings
+def register_object(src: np.ndarray, dst: Counterpart, settings: RegistrationSettings
                     ) -> np.ndarray:
     """Registered positions (n, 3) of an object's mapped points ``src`` on counterpart ``dst``."""
-    if len(src) < 3 or len(dst) < 3:
+    if len(src) < 3 or len(dst.points) < 3:
         return src.copy()
     return box_fit(snap_orientation(src, dst, settings), dst, settings.scale_range)
 
 
-def register_objects(mapped: np.ndarray, owner: np.ndarray, counterparts: list[np.ndarray | None],
+def register_objects(mapped: np.ndarray, owner: np.ndarray, counterparts: list[Counterpart | None],
                      settings: RegistrationSettings) -> np.ndarray:
     """Every matched object of ``mapped`` (N, 3) registered onto its counterpart's points.
 
     ``owner`` gives each point's object, ``counterparts[k]`` object k's
-    counterpart keypoints or None (unmatched: its points stay where they are).
+    counterpart or None (unmatched: its points stay where they are).
     """
     out = mapped.copy()
     for k, dst in enumerate(counterparts):
