@@ -44,6 +44,7 @@ class Preset:
     refine_lr_yaw: float = 0.02
     refine_lr_scale: float = 0.01
     refine_height_scale: bool = False   # refine sigma_z too; off: heights keep their scale
+    refine_keypoints_per_object: int = 0  # points per object the refinement fits (FPS prefix; 0 = all)
     scale_bounds: tuple[float, float] = (0.5, 2.0)
     object_steps: int = 20              # Adam steps on per-object rigid motions (0 = off)
     object_lr_translation: float = 0.02

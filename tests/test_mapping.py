@@ -8,7 +8,7 @@ import pytest
 from core_fixtures import desk_pair
 
 from core.data.synthetic import RigidMotion, box_object, moved_copy, random_room
-from core.estimator import Cancelled, Estimator
+from core.estimator import Cancelled, Estimator, roi_keypoints
 from core.field.descriptor import DescriptorField, FieldConfig
 from core.field.keypoint_features import KeypointFeatures
 from core.geometry.rigid import rotation_z
@@ -17,11 +17,15 @@ from core.mapping.coarse_to_fine import (
     SURFACE_SLACK,
     BestIterate,
     Candidates,
+    EstimatedMaps,
     InterpolatedField,
     MapCost,
+    MapProblem,
+    PhaseTimes,
     SurfaceTerm,
     affine_matrix,
     distinct_valid,
+    estimate_maps,
     refine_affine,
     relative_penalty,
 )
@@ -619,14 +623,6 @@ def test_timings_come_back_with_the_maps(estimator, pair):
 
 
 def test_estimate_maps_returns_its_phase_times(estimator, pair):
-    from core.estimator import roi_keypoints
-    from core.mapping.coarse_to_fine import (
-        EstimatedMaps,
-        InterpolatedField,
-        MapProblem,
-        PhaseTimes,
-        estimate_maps,
-    )
 
     target, reference, _ = pair
     preset = estimator.preset
@@ -640,3 +636,30 @@ def test_estimate_maps_returns_its_phase_times(estimator, pair):
     out = estimate_maps(problem, estimator.preset, 1, lambda f, phase: None, lambda: None)
     assert isinstance(out, EstimatedMaps) and isinstance(out.times, PhaseTimes)
     assert len(out.maps) == 1 and min(out.times.affine, out.times.refine, out.times.local) > 0
+
+
+def test_refinement_fits_the_sampling_prefix_and_costs_every_point(estimator, pair):
+    target, reference, _ = pair
+    preset = estimator.preset
+    kt, _ = estimator.keypoint_scene(target)
+    kr, _ = estimator.keypoint_scene(reference)
+    roi = [kt.index_of(i) for i in ROI]
+    index, owner = roi_keypoints(kt, roi)
+    field = InterpolatedField(kr.points, estimator.keypoint_features(kr), preset.idw_neighbours,
+                              preset.idw_softening)
+    problem = MapProblem(kt, kr, roi, kt.points[index], owner, estimator.keypoint_features(kt).take(index),
+                         field)
+    prefix = problem.prefix(10)
+    assert len(prefix) == 10 * len(roi) and np.all(np.bincount(owner[prefix]) == 10)
+    assert np.array_equal(kt.rank[index][prefix], np.tile(np.arange(10), len(roi)))
+    assert problem.prefix(0) is None and problem.prefix(10 ** 6) is None
+    cost_fn = problem.cost(preset)
+    part = cost_fn.restricted(prefix)
+    y = problem.roi_points[None] + 0.05
+    np.testing.assert_array_equal(part.per_point(y[:, prefix])[0], cost_fn.per_point(y)[0][:, prefix])
+    start = Candidates(np.zeros(1), np.ones((1, 3)), np.zeros(1, bool), np.zeros((1, 3)), np.zeros(1),
+                       np.zeros(1))
+    weight = np.ones((1, len(owner)))
+    refined = refine_affine(start, problem.roi_points, weight, cost_fn, preset, lambda: None, prefix)
+    full, _ = cost_fn.per_point(refined.warp(problem.roi_points))
+    assert refined.cost[0] == pytest.approx(full.mean())

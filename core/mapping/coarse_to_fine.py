@@ -189,9 +189,9 @@ class SurfaceTerm:
                    np.asarray(classes), beta, cap)
 
     def candidates(self, y: np.ndarray, count: int = SURFACE_CANDIDATES, slack: float = SURFACE_SLACK
-                   ) -> np.ndarray:
-        """(M, count) rows of ``points`` nearest to each of the (M, 3) points (C candidates
-        of the N RoI points) within ``cap + slack``, -1 where there are fewer."""
+                   ) -> "SurfaceNeighbours":
+        """The ``count`` rows of ``points`` nearest to each of the (M, 3) points (C candidates
+        of the N RoI points) within ``cap + slack``."""
         classes = np.tile(self.classes, len(y) // max(len(self.classes), 1))
         out = np.full((len(y), count), -1, dtype=np.int64)
         for c, tree in self.trees.items():
@@ -203,17 +203,17 @@ class SurfaceTerm:
             j = j.reshape(len(sel), k)
             out[sel, :k] = np.where(np.isfinite(d.reshape(len(sel), k)),
                                     self.members[c][np.minimum(j, tree.n - 1)], -1)
-        return out
+        return SurfaceNeighbours(out, self.points[np.maximum(out, 0)], out < 0)
 
-    def cost_and_gradient(self, y: np.ndarray, near: np.ndarray | None = None
+    def cost_and_gradient(self, y: np.ndarray, near: "SurfaceNeighbours | None" = None
                           ) -> tuple[np.ndarray, np.ndarray]:
         """Per-point cost beta * min(d, cap) and its gradient, for (M, 3) points."""
         if len(self.points) == 0:
             return np.full(len(y), self.beta * self.cap), np.zeros_like(y)
         near = self.candidates(y, 1, 0.0) if near is None else near
-        diff = y[:, None, :] - self.points[np.maximum(near, 0)]
+        diff = y[:, None, :] - near.points
         d = np.sqrt(np.einsum("mkc,mkc->mk", diff, diff))
-        d[near < 0] = np.inf
+        d[near.missing] = np.inf
         best = np.argmin(d, axis=1)
         rows = np.arange(len(y))
         dist = d[rows, best]
@@ -225,11 +225,22 @@ class SurfaceTerm:
 
 
 @dataclass(frozen=True)
+class SurfaceNeighbours:
+    """Per point, candidate same-class keypoints of a ``SurfaceTerm``: (M, count) rows of its
+    ``points`` (-1 where a point has fewer), their positions (M, count, 3) and which are
+    missing, kept while the search is reused."""
+
+    index: np.ndarray
+    points: np.ndarray
+    missing: np.ndarray
+
+
+@dataclass(frozen=True)
 class CostNeighbours:
     """The searches the cost reads for a set of points, reusable for a few steps."""
 
     field: Neighbours
-    surface: np.ndarray | None      # SurfaceTerm.candidates, when the cost has the term
+    surface: SurfaceNeighbours | None   # SurfaceTerm.candidates, when the cost has the term
 
 
 @dataclass(frozen=True)
@@ -301,6 +312,11 @@ class MapCost:
     field: InterpolatedField
     features: np.ndarray            # (N, D) D_tgt at the RoI points
     surface: SurfaceTerm | None = None
+
+    def restricted(self, index: np.ndarray) -> "MapCost":
+        """The cost of a subset of the RoI points (``index`` into the N points)."""
+        surface = None if self.surface is None else replace(self.surface, classes=self.surface.classes[index])
+        return MapCost(self.field, self.features[index], surface)
 
     def nearest(self, y: np.ndarray) -> CostNeighbours:
         """The searches for warped RoI points y (C, N, 3), to pass to a few ``per_point`` calls."""
@@ -548,46 +564,57 @@ def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
 
 
 def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
-                  cost_fn: MapCost, preset: Preset, check: CheckFn) -> Candidates:
+                  cost_fn: MapCost, preset: Preset, check: CheckFn,
+                  fit: np.ndarray | None = None) -> Candidates:
     """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam.
 
+    The descent fits the RoI points ``fit`` (indices; None: all of them), the
+    refined candidates' costs are over all. Seven parameters per candidate need
+    far fewer points than the local stage: the farthest-point prefix of each
+    object (``MapProblem.prefix``) spans it as the whole sampling does.
     The height scale sigma_z stays at 1 unless ``refine_height_scale``: floors are
     aligned, and a group-wide squash of heights lowered the cost without being
     right (validation group pairs, Bi-PCP@0.25 0.59 -> 0.66 with it fixed).
     """
-    yaw, sigma, b = cands.yaw.copy(), cands.sigma.copy(), cands.b.copy()
-    opt_yaw = Adam.like(yaw, preset.refine_lr_yaw)
-    opt_sigma = Adam.like(sigma, preset.refine_lr_scale)
-    opt_b = Adam.like(b, preset.refine_lr_translation)
-    m = np.ones((len(yaw), 3))
+    full_points, full_weight, full_cost = roi_points, weight, cost_fn
+    if fit is not None:
+        roi_points, weight, cost_fn = roi_points[fit], weight[:, fit], cost_fn.restricted(fit)
+    # the parameters of each candidate as one row: yaw, sigma (3), b (3)
+    x = np.column_stack([cands.yaw, cands.sigma, cands.b])
+    opt = Adam.like(x, np.repeat([preset.refine_lr_yaw, preset.refine_lr_scale,
+                                  preset.refine_lr_translation], [1, 3, 3]))
+    m = np.ones((len(x), 3))
     m[:, 0] = np.where(cands.mirror, -1.0, 1.0)
     lo, hi = preset.scale_bounds
     near = None
-    best = BestIterate.start(yaw, sigma, b)
+    best = BestIterate.start(x)
     for step in range(preset.refine_steps):
         if step % 10 == 0:
             check()
+        yaw, sigma, b = x[:, 0], x[:, 1:4], x[:, 4:]
         R = rotation_z(yaw)
         A = R * (sigma * m)[:, None, :]
         y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
         if step % NEIGHBOUR_REFRESH == 0:
             near = cost_fn.nearest(y)
         cost, g = _masked_mean_cost(cost_fn, y, weight, near)
-        best.offer(cost, yaw, sigma, b)
+        best.offer(cost, x)
         dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
         dR = np.zeros_like(R)                                    # dR/dyaw
         dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
         dR[:, 1, 0], dR[:, 1, 1] = R[:, 0, 0], -R[:, 1, 0]
-        g_yaw = np.einsum("cij,cij->c", dA, dR * (sigma * m)[:, None, :])
-        g_sigma = np.einsum("cij,cij->cj", dA, R * m[:, None, :])
+        grad = np.empty_like(x)
+        grad[:, 0] = np.einsum("cij,cij->c", dA, dR * (sigma * m)[:, None, :])
+        grad[:, 1:4] = np.einsum("cij,cij->cj", dA, R * m[:, None, :])
         if not preset.refine_height_scale:
-            g_sigma[:, 2] = 0.0
-        yaw = opt_yaw.step(yaw, g_yaw)
-        sigma = np.clip(opt_sigma.step(sigma, g_sigma), lo, hi)
-        b = opt_b.step(b, g.sum(axis=1))
-    yaw, sigma, b = best.params
+            grad[:, 3] = 0.0
+        grad[:, 4:] = g.sum(axis=1)
+        x = opt.step(x, grad)
+        x[:, 1:4] = np.clip(x[:, 1:4], lo, hi)
+    x = best.params[0]
+    yaw, sigma, b = x[:, 0].copy(), x[:, 1:4].copy(), x[:, 4:].copy()
     out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy(), cands.context.copy())
-    out.cost, _ = _masked_mean_cost(cost_fn, out.warp(roi_points), weight)
+    out.cost, _ = _masked_mean_cost(full_cost, out.warp(full_points), full_weight)
     return out
 
 
@@ -608,15 +635,14 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
     count = np.maximum(onehot.sum(axis=0), 1.0)
     centre = np.einsum("cni,nk->cki", base, onehot) / count[None, :, None]   # (C, K, 3)
     rel = base - centre[:, owner]                                    # (C, N, 3)
-    theta = np.zeros((len(base), n_obj))
-    shift = np.zeros((len(base), n_obj, 3))
-    opt_theta = Adam.like(theta, preset.object_lr_yaw)
-    opt_shift = Adam.like(shift, preset.object_lr_translation)
+    x = np.zeros((len(base), n_obj, 4))                              # per object: theta, t (3)
+    opt = Adam.like(x, np.repeat([preset.object_lr_yaw, preset.object_lr_translation], [1, 3]))
     near = None
     best = BestIterate.start(base)
     for step in range(preset.object_steps):
         if step % 10 == 0:
             check()
+        theta, shift = x[..., 0], x[..., 1:]
         c, s = np.cos(theta)[:, owner], np.sin(theta)[:, owner]      # (C, N)
         turned = np.stack([c * rel[..., 0] - s * rel[..., 1], s * rel[..., 0] + c * rel[..., 1],
                            rel[..., 2]], axis=2)
@@ -626,11 +652,11 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
         cost, g = _masked_mean_cost(cost_fn, y, weight, near)
         best.offer(cost, y)
         d_turned = np.stack([-s * rel[..., 0] - c * rel[..., 1], c * rel[..., 0] - s * rel[..., 1]], axis=2)
-        g_theta = np.einsum("cn,nk->ck", np.sum(g[..., :2] * d_turned, axis=2), onehot)
-        g_shift = np.einsum("cni,nk->cki", g, onehot)
-        g_shift[..., 2] = 0.0                                        # objects stay on their floor
-        theta = opt_theta.step(theta, g_theta)
-        shift = opt_shift.step(shift, g_shift)
+        grad = np.empty_like(x)
+        grad[..., 0] = np.einsum("cn,nk->ck", np.sum(g[..., :2] * d_turned, axis=2), onehot)
+        grad[..., 1:] = np.einsum("cni,nk->cki", g, onehot)
+        grad[..., 3] = 0.0                                           # objects stay on their floor
+        x = opt.step(x, grad)
     return best.params[0] - base
 
 
@@ -683,6 +709,13 @@ class MapProblem:
         """(K, 3) keypoint centroid of each RoI object."""
         return np.array([self.roi_points[self.roi_owner == k].mean(axis=0)
                          for k in range(len(self.roi))])
+
+    def prefix(self, count: int) -> np.ndarray | None:
+        """Indices of the first ``count`` RoI points of every object (its farthest-point
+        sampling prefix: points are stored in sampling order); None when that is all."""
+        start = np.searchsorted(self.roi_owner, self.roi_owner)     # owners are grouped, ascending
+        keep = np.arange(len(self.roi_owner)) - start < count
+        return None if count <= 0 or keep.all() else np.flatnonzero(keep)
 
     @cached_property
     def roi_classes(self) -> np.ndarray:
@@ -968,7 +1001,8 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     progress(0.45, "refining affine maps")
 
     start = time.perf_counter()
-    cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check)
+    cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check,
+                          problem.prefix(preset.refine_keypoints_per_object))
     matches = _matches(problem, cands, preset.outlier_distance)
     count = _matched(problem, matches).sum(axis=1)
     cands.context = relative_penalty(context.penalty(cands.A(), cands.b), count)
