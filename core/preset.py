@@ -44,14 +44,13 @@ class Preset:
     refine_lr_yaw: float = 0.02
     refine_lr_scale: float = 0.01
     refine_height_scale: bool = False   # refine sigma_z too; off: heights keep their scale
-    refine_keypoints_per_object: int = 0  # points per object the refinement fits (FPS prefix; 0 = all)
     scale_bounds: tuple[float, float] = (0.5, 2.0)
-    object_steps: int = 20              # Adam steps on per-object rigid motions (0 = off)
+    object_steps: int = 12              # Adam steps on per-object rigid motions (0 = off)
     object_lr_translation: float = 0.02
     object_lr_yaw: float = 0.03
     register_objects: bool = True       # register matched objects onto their counterparts
     register_scale_range: tuple[float, float] = (0.67, 1.5)  # per-axis scale of the box fit
-    local_steps: int = 20               # Adam steps on free per-point displacements
+    local_steps: int = 12               # Adam steps on free per-point displacements
     local_lr: float = 0.01
     local_max_displacement: float = 0.5  # metres, free part on top of the per-object motions
     tps_smoothing: float = 0.5          # lambda of Eq. A.2

@@ -637,29 +637,3 @@ def test_estimate_maps_returns_its_phase_times(estimator, pair):
     assert isinstance(out, EstimatedMaps) and isinstance(out.times, PhaseTimes)
     assert len(out.maps) == 1 and min(out.times.affine, out.times.refine, out.times.local) > 0
 
-
-def test_refinement_fits_the_sampling_prefix_and_costs_every_point(estimator, pair):
-    target, reference, _ = pair
-    preset = estimator.preset
-    kt, _ = estimator.keypoint_scene(target)
-    kr, _ = estimator.keypoint_scene(reference)
-    roi = [kt.index_of(i) for i in ROI]
-    index, owner = roi_keypoints(kt, roi)
-    field = InterpolatedField(kr.points, estimator.keypoint_features(kr), preset.idw_neighbours,
-                              preset.idw_softening)
-    problem = MapProblem(kt, kr, roi, kt.points[index], owner, estimator.keypoint_features(kt).take(index),
-                         field)
-    prefix = problem.prefix(10)
-    assert len(prefix) == 10 * len(roi) and np.all(np.bincount(owner[prefix]) == 10)
-    assert np.array_equal(kt.rank[index][prefix], np.tile(np.arange(10), len(roi)))
-    assert problem.prefix(0) is None and problem.prefix(10 ** 6) is None
-    cost_fn = problem.cost(preset)
-    part = cost_fn.restricted(prefix)
-    y = problem.roi_points[None] + 0.05
-    np.testing.assert_array_equal(part.per_point(y[:, prefix])[0], cost_fn.per_point(y)[0][:, prefix])
-    start = Candidates(np.zeros(1), np.ones((1, 3)), np.zeros(1, bool), np.zeros((1, 3)), np.zeros(1),
-                       np.zeros(1))
-    weight = np.ones((1, len(owner)))
-    refined = refine_affine(start, problem.roi_points, weight, cost_fn, preset, lambda: None, prefix)
-    full, _ = cost_fn.per_point(refined.warp(problem.roi_points))
-    assert refined.cost[0] == pytest.approx(full.mean())

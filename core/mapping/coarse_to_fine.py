@@ -313,11 +313,6 @@ class MapCost:
     features: np.ndarray            # (N, D) D_tgt at the RoI points
     surface: SurfaceTerm | None = None
 
-    def restricted(self, index: np.ndarray) -> "MapCost":
-        """The cost of a subset of the RoI points (``index`` into the N points)."""
-        surface = None if self.surface is None else replace(self.surface, classes=self.surface.classes[index])
-        return MapCost(self.field, self.features[index], surface)
-
     def nearest(self, y: np.ndarray) -> CostNeighbours:
         """The searches for warped RoI points y (C, N, 3), to pass to a few ``per_point`` calls."""
         flat = y.reshape(-1, 3)
@@ -564,21 +559,16 @@ def _masked_mean_cost(cost_fn: MapCost, y: np.ndarray, weight: np.ndarray,
 
 
 def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
-                  cost_fn: MapCost, preset: Preset, check: CheckFn,
-                  fit: np.ndarray | None = None) -> Candidates:
+                  cost_fn: MapCost, preset: Preset, check: CheckFn) -> Candidates:
     """Minimise Eq. 5 over yaw, translation and per-axis scale (mirror fixed) with Adam.
 
-    The descent fits the RoI points ``fit`` (indices; None: all of them), the
-    refined candidates' costs are over all. Seven parameters per candidate need
-    far fewer points than the local stage: the farthest-point prefix of each
-    object (``MapProblem.prefix``) spans it as the whole sampling does.
+    Fitting only a farthest-point prefix of each object's points (25 of 50) was
+    tried for speed and lost accuracy (paper PCP@0.25 0.851 -> 0.832, partial
+    0.809 -> 0.751), as did 20 steps instead of 40 (partial 0.809 -> 0.771).
     The height scale sigma_z stays at 1 unless ``refine_height_scale``: floors are
     aligned, and a group-wide squash of heights lowered the cost without being
     right (validation group pairs, Bi-PCP@0.25 0.59 -> 0.66 with it fixed).
     """
-    full_points, full_weight, full_cost = roi_points, weight, cost_fn
-    if fit is not None:
-        roi_points, weight, cost_fn = roi_points[fit], weight[:, fit], cost_fn.restricted(fit)
     # the parameters of each candidate as one row: yaw, sigma (3), b (3)
     x = np.column_stack([cands.yaw, cands.sigma, cands.b])
     opt = Adam.like(x, np.repeat([preset.refine_lr_yaw, preset.refine_lr_scale,
@@ -614,7 +604,7 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
     x = best.params[0]
     yaw, sigma, b = x[:, 0].copy(), x[:, 1:4].copy(), x[:, 4:].copy()
     out = Candidates(yaw, sigma, cands.mirror.copy(), b, cands.cost.copy(), cands.context.copy())
-    out.cost, _ = _masked_mean_cost(full_cost, out.warp(full_points), full_weight)
+    out.cost, _ = _masked_mean_cost(cost_fn, out.warp(roi_points), weight)
     return out
 
 
@@ -709,13 +699,6 @@ class MapProblem:
         """(K, 3) keypoint centroid of each RoI object."""
         return np.array([self.roi_points[self.roi_owner == k].mean(axis=0)
                          for k in range(len(self.roi))])
-
-    def prefix(self, count: int) -> np.ndarray | None:
-        """Indices of the first ``count`` RoI points of every object (its farthest-point
-        sampling prefix: points are stored in sampling order); None when that is all."""
-        start = np.searchsorted(self.roi_owner, self.roi_owner)     # owners are grouped, ascending
-        keep = np.arange(len(self.roi_owner)) - start < count
-        return None if count <= 0 or keep.all() else np.flatnonzero(keep)
 
     @cached_property
     def roi_classes(self) -> np.ndarray:
@@ -1001,8 +984,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     progress(0.45, "refining affine maps")
 
     start = time.perf_counter()
-    cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check,
-                          problem.prefix(preset.refine_keypoints_per_object))
+    cands = refine_affine(cands, problem.roi_points, weight, cost_fn, preset, check)
     matches = _matches(problem, cands, preset.outlier_distance)
     count = _matched(problem, matches).sum(axis=1)
     cands.context = relative_penalty(context.penalty(cands.A(), cands.b), count)
