@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from core_fixtures import desk_pair
 
+from core.bench.fixture import fixture as bench_fixture
 from core.data.synthetic import RigidMotion, box_object, moved_copy, random_room
 from core.estimator import Cancelled, Estimator, roi_keypoints
 from core.field.descriptor import DescriptorField, FieldConfig
@@ -24,10 +25,14 @@ from core.mapping.coarse_to_fine import (
     PhaseTimes,
     SurfaceTerm,
     affine_matrix,
+    affine_pool,
+    coarse_costs,
+    could_host,
     distinct_valid,
     estimate_maps,
     refine_affine,
     relative_penalty,
+    screened,
 )
 from core.mapping.scenemap import SceneMap
 from core.mapping.selection import interchangeable, preferred_order
@@ -623,17 +628,57 @@ def test_timings_come_back_with_the_maps(estimator, pair):
 
 
 def test_estimate_maps_returns_its_phase_times(estimator, pair):
-
     target, reference, _ = pair
-    preset = estimator.preset
-    kt, _ = estimator.keypoint_scene(target)
-    kr, _ = estimator.keypoint_scene(reference)
-    roi = [kt.index_of(i) for i in ROI]
-    index, owner = roi_keypoints(kt, roi)
-    field = InterpolatedField(kr.points, estimator.keypoint_features(kr), preset.idw_neighbours,
-                              preset.idw_softening)
-    problem = MapProblem(kt, kr, roi, kt.points[index], owner, estimator.keypoint_features(kt).take(index), field)
+    problem = _problem(estimator, target, reference, ROI)
     out = estimate_maps(problem, estimator.preset, 1, lambda f, phase: None, lambda: None)
     assert isinstance(out, EstimatedMaps) and isinstance(out.times, PhaseTimes)
     assert len(out.maps) == 1 and min(out.times.affine, out.times.refine, out.times.local) > 0
 
+
+def _problem(estimator: Estimator, target: Scene, reference: Scene, roi_ids: list[str]) -> MapProblem:
+    kt, _ = estimator.keypoint_scene(target)
+    kr, _ = estimator.keypoint_scene(reference)
+    roi = [kt.index_of(i) for i in roi_ids]
+    index, owner = roi_keypoints(kt, roi)
+    field = InterpolatedField(kr.points, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
+                              estimator.preset.idw_softening)
+    return MapProblem(kt, kr, roi, kt.points[index], owner, estimator.keypoint_features(kt).take(index), field)
+
+
+def test_screening_keeps_the_best_coarse_candidates_of_a_large_pool():
+    """The geometric screen (no descriptor) keeps every candidate the coarse cost would rank
+    into K_coarse, on a reference of 300 objects."""
+    estimator = Estimator(load_preset(None))
+    preset = estimator.preset
+    target, reference = bench_fixture(300)
+    problem = _problem(estimator, target, reference, ROI)
+    cost_fn, context = problem.cost(preset), problem.context(preset)
+    pool = affine_pool(problem.target, problem.roi, problem.reference, preset)
+    pool = pool.take(np.flatnonzero(could_host(problem, pool, preset)))
+    pool.context = context.penalty(pool.A(), pool.b)
+    keep = preset.screen_factor * preset.k_coarse
+    assert len(pool.cost) > keep                        # the screen acts
+    kept = screened(problem, pool, cost_fn, preset.screen_keypoints_per_object, keep)
+    assert len(kept.cost) == keep
+    pool.cost = coarse_costs(pool, problem.roi_points, cost_fn)
+    best = pool.take(np.argsort(pool.rank, kind="stable")[:preset.k_coarse])
+    key = {(round(float(y), 9), round(float(bx), 9)) for y, bx in zip(kept.yaw, kept.b[:, 0])}
+    assert all((round(float(y), 9), round(float(bx), 9)) in key for y, bx in zip(best.yaw, best.b[:, 0]))
+    assert screened(problem, pool, cost_fn, 0, keep) is pool
+    assert screened(problem, pool, cost_fn, 10, len(pool.cost)) is pool
+
+
+def test_screening_a_large_pool_keeps_the_maps():
+    """Issue 16: the same maps with and without the screen, to float32 noise amplified by the
+    optimisation (features computed in other batches differ in the last bits)."""
+    preset = load_preset(None)
+    screening = Estimator(preset)
+    full = Estimator(dataclasses.replace(preset, screen_keypoints_per_object=0), field=screening.field)
+    target, reference = bench_fixture(300, seed=1)
+    for roi in (ROI, ["Chair", "Lamp"]):
+        a = screening.estimate(target, reference, roi, top_k=3)
+        b = full.estimate(target, reference, roi, top_k=3)
+        assert a.status == b.status and len(a.maps) == len(b.maps) > 0
+        for m, n in zip(a.maps, b.maps):
+            assert m.matches == n.matches and abs(m.cost - n.cost) < 1e-3
+            np.testing.assert_allclose(m.mapped_points, n.mapped_points, atol=2e-3, rtol=0)

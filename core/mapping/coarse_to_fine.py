@@ -700,6 +700,12 @@ class MapProblem:
         return np.array([self.roi_points[self.roi_owner == k].mean(axis=0)
                          for k in range(len(self.roi))])
 
+    def prefix(self, count: int) -> np.ndarray:
+        """Indices of the first ``count`` RoI points of every object: its farthest-point
+        sampling prefix (points are stored in sampling order), spread over the whole object."""
+        start = np.searchsorted(self.roi_owner, self.roi_owner)     # owners are grouped, ascending
+        return np.flatnonzero(np.arange(len(self.roi_owner)) - start < count)
+
     @cached_property
     def roi_classes(self) -> np.ndarray:
         """(N,) class of each RoI point."""
@@ -936,6 +942,31 @@ class EstimatedMaps:
     times: PhaseTimes
 
 
+def screened(problem: MapProblem, pool: Candidates, cost_fn: MapCost, per_object: int, keep: int
+             ) -> Candidates:
+    """The ``keep`` candidates of a large pool that fit the reference's geometry best: the
+    surface term (``SurfaceTerm``) on a sparse subset of the RoI points (``per_object``
+    farthest-point samples of each object) plus the context penalty. The pool as it
+    is when it is no larger, ``per_object`` is 0 or the cost has no surface term.
+
+    The coarse cost reads the reference features around every candidate, so on a
+    large reference it is where nearly all of them are computed (at 1,000
+    objects, 301 candidates read 11,193 of 11,343 features); sparser points still
+    read most of them, as every turn of a candidate sweeps its host's
+    surroundings. The screen reads none: where the RoI's objects land on no
+    same-label surface and its surroundings on no same-label object, no
+    descriptor will make the place win. Only the candidates it keeps, several
+    times K_coarse, are costed by the descriptors. Not in the paper.
+    """
+    if per_object <= 0 or len(pool.cost) <= keep or cost_fn.surface is None:
+        return pool
+    subset = problem.prefix(per_object)
+    y = pool.warp(problem.roi_points[subset]).reshape(-1, 3)
+    surface = replace(cost_fn.surface, classes=cost_fn.surface.classes[subset])
+    fit = surface.cost_and_gradient(y)[0].reshape(len(pool.cost), -1).mean(axis=1)
+    return pool.take(np.sort(np.argsort(fit + pool.context, kind="stable")[:keep]))
+
+
 def select_affine(problem: MapProblem, preset: Preset, cost_fn: MapCost, context: ContextTerm, top_k: int,
                   places: bool) -> tuple[Candidates, np.ndarray, np.ndarray | None]:
     """Affine pool -> coarse cost -> K_coarse under the cap -> duplicates merged -> outliers (supp. A.2).
@@ -950,9 +981,12 @@ def select_affine(problem: MapProblem, preset: Preset, cost_fn: MapCost, context
     none = np.zeros((0, len(problem.roi_owner)))
     if len(pool.cost) == 0:
         return pool, none, None
-    pool.cost = coarse_costs(pool, problem.roi_points, cost_fn)
+    wanted = preset.k_coarse * (top_k if places else 1)
     pool.context = context.penalty(pool.A(), pool.b)
-    keep = np.argsort(pool.rank, kind="stable")[:preset.k_coarse * (top_k if places else 1)]
+    pool = screened(problem, pool, cost_fn, preset.screen_keypoints_per_object,
+                    preset.screen_factor * wanted)
+    pool.cost = coarse_costs(pool, problem.roi_points, cost_fn)
+    keep = np.argsort(pool.rank, kind="stable")[:wanted]
     keep = keep[pool.cost[keep] < preset.coarse_max_cost]
     if len(keep) == 0:
         return pool.take(keep), none, None
