@@ -212,11 +212,11 @@ class SurfaceTerm:
             return np.full(len(y), self.beta * self.cap), np.zeros_like(y)
         near = self.candidates(y, 1, 0.0) if near is None else near
         diff = y[:, None, :] - near.points
-        d = np.sqrt(np.einsum("mkc,mkc->mk", diff, diff))
-        d[near.missing] = np.inf
-        best = np.argmin(d, axis=1)
+        squared = np.einsum("mkc,mkc->mk", diff, diff)
+        squared[near.missing] = np.inf
+        best = np.argmin(squared, axis=1)
         rows = np.arange(len(y))
-        dist = d[rows, best]
+        dist = np.sqrt(squared[rows, best])
         within = dist < self.cap
         cost = self.beta * np.where(within, dist, self.cap)
         grad = np.where(within[:, None], self.beta * diff[rows, best]
@@ -295,7 +295,7 @@ class ContextTerm:
         walls = np.zeros(len(A)) if self.walls is None else self.walls.penalty(A, b)
         if len(self.labels) == 0 or self.weight == 0:
             return walls
-        y = (np.einsum("cij,kj->cki", A, self.centroids) + b[:, None, :])[..., :2]
+        y = (self.centroids @ A.transpose(0, 2, 1) + b[:, None, :])[..., :2]
         cost = np.ones(y.shape[:2])
         for k, label in enumerate(self.labels):
             ref = self.reference.get(label)
@@ -377,7 +377,7 @@ class Candidates:
 
     def warp(self, points: np.ndarray) -> np.ndarray:
         """(C, N, 3) warped points."""
-        return np.einsum("cij,nj->cni", self.A(), points) + self.b[:, None, :]
+        return points @ self.A().transpose(0, 2, 1) + self.b[:, None, :]
 
 
 def horizontal_radius(points: np.ndarray) -> float:
@@ -584,12 +584,12 @@ def refine_affine(cands: Candidates, roi_points: np.ndarray, weight: np.ndarray,
         yaw, sigma, b = x[:, 0], x[:, 1:4], x[:, 4:]
         R = rotation_z(yaw)
         A = R * (sigma * m)[:, None, :]
-        y = np.einsum("cij,nj->cni", A, roi_points) + b[:, None, :]
+        y = roi_points @ A.transpose(0, 2, 1) + b[:, None, :]
         if step % NEIGHBOUR_REFRESH == 0:
             near = cost_fn.nearest(y)
         cost, g = _masked_mean_cost(cost_fn, y, weight, near)
         best.offer(cost, x)
-        dA = np.einsum("cni,nj->cij", g, roi_points)            # dC/dA
+        dA = g.transpose(0, 2, 1) @ roi_points                  # dC/dA
         dR = np.zeros_like(R)                                    # dR/dyaw
         dR[:, 0, 0], dR[:, 0, 1] = -R[:, 1, 0], -R[:, 0, 0]
         dR[:, 1, 0], dR[:, 1, 1] = R[:, 0, 0], -R[:, 1, 0]
@@ -623,7 +623,7 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
     n_obj = int(owner.max()) + 1
     onehot = np.eye(n_obj)[owner]                                    # (N, K)
     count = np.maximum(onehot.sum(axis=0), 1.0)
-    centre = np.einsum("cni,nk->cki", base, onehot) / count[None, :, None]   # (C, K, 3)
+    centre = onehot.T @ base / count[None, :, None]                  # (C, K, 3)
     rel = base - centre[:, owner]                                    # (C, N, 3)
     x = np.zeros((len(base), n_obj, 4))                              # per object: theta, t (3)
     opt = Adam.like(x, np.repeat([preset.object_lr_yaw, preset.object_lr_translation], [1, 3]))
@@ -643,8 +643,8 @@ def rigid_object_displacements(base: np.ndarray, owner: np.ndarray, weight: np.n
         best.offer(cost, y)
         d_turned = np.stack([-s * rel[..., 0] - c * rel[..., 1], c * rel[..., 0] - s * rel[..., 1]], axis=2)
         grad = np.empty_like(x)
-        grad[..., 0] = np.einsum("cn,nk->ck", np.sum(g[..., :2] * d_turned, axis=2), onehot)
-        grad[..., 1:] = np.einsum("cni,nk->cki", g, onehot)
+        grad[..., 0] = np.sum(g[..., :2] * d_turned, axis=2) @ onehot
+        grad[..., 1:] = onehot.T @ g
         grad[..., 3] = 0.0                                           # objects stay on their floor
         x = opt.step(x, grad)
     return best.params[0] - base
@@ -729,7 +729,7 @@ class MapProblem:
 
 def _matches(problem: MapProblem, cands: Candidates, threshold: float) -> list[list[int | None]]:
     """Each candidate's matching of the RoI objects (``match_objects``)."""
-    warped = np.einsum("cij,kj->cki", cands.A(), problem.roi_centroids) + cands.b[:, None, :]
+    warped = problem.roi_centroids @ cands.A().transpose(0, 2, 1) + cands.b[:, None, :]
     labels = [problem.target.labels[i] for i in problem.roi]
     return match_objects(warped, labels, problem.reference, threshold)
 
@@ -799,7 +799,7 @@ def inlier_bound(problem: MapProblem, cands: Candidates, threshold: float) -> np
 
     A micrometre of slack keeps the bound safe from rounding differences."""
     reach = threshold + 1e-6
-    warped = np.einsum("cij,kj->cki", cands.A(), problem.target.centroids[problem.roi]) \
+    warped = problem.target.centroids[problem.roi] @ cands.A().transpose(0, 2, 1) \
         + cands.b[:, None, :]
     labels = [problem.target.labels[i] for i in problem.roi]
     count = np.zeros(len(cands.cost), dtype=np.int64)
