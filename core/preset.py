@@ -33,7 +33,7 @@ class Preset:
     init_scale_range: tuple[float, float] = (0.67, 1.5)
     k_coarse: int = 30                  # K_coarse
     screen_keypoints_per_object: int = 10  # a large pool is first ranked on this many points per object (0 = off)
-    screen_factor: int = 3              # ... keeping this many times K_coarse candidates for the coarse cost
+    screen_factor: int = 2              # ... keeping this many times K_coarse candidates for the coarse cost
     coarse_max_cost: float = 2.0        # candidates above this coarse cost are dropped
     duplicate_distance: float = 0.1     # candidates whose warped RoI differ less are one
     outlier_distance: float = 2.0       # Hungarian outlier threshold (supplement A.2)

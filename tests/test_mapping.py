@@ -682,3 +682,37 @@ def test_screening_a_large_pool_keeps_the_maps():
         for m, n in zip(a.maps, b.maps):
             assert m.matches == n.matches and abs(m.cost - n.cost) < 1e-3
             np.testing.assert_allclose(m.mapped_points, n.mapped_points, atol=2e-3, rtol=0)
+
+
+def test_screening_keeps_the_maps_of_evaluation_like_pairs_on_a_whole_floor(evaluation_like_pairs,
+                                                                           monkeypatch):
+    """The reference grown into a floor of ten more rooms, where the screen acts."""
+    import core.mapping.coarse_to_fine as ctf
+    from core.data.procedural import generate_room
+    from core.data.shapes import ShapeLibrary
+    library = ShapeLibrary.primitives()
+    rooms = [generate_room(kind, np.random.default_rng(40 + i), library, name=f"floor {i}")
+             for i, kind in enumerate(("office", "living", "bedroom", "kitchen", "bathroom") * 2)]
+    extra = tuple(SceneObject(f"floor{k}_{o.id}", o.label, o.points + np.array([25.0 * (k + 1), 0.0, 0.0]))
+                  for k, room in enumerate(rooms) for o in room.objects)
+    preset = load_preset(None)
+    screening = Estimator(preset)
+    full = Estimator(dataclasses.replace(preset, screen_keypoints_per_object=0), field=screening.field)
+    acted = []
+
+    def counted(problem, pool, cost_fn, per_object, keep):
+        out = screen(problem, pool, cost_fn, per_object, keep)
+        acted.append(len(out.cost) < len(pool.cost))
+        return out
+
+    screen = ctf.screened
+    monkeypatch.setattr(ctf, "screened", counted)
+    for pair in evaluation_like_pairs:
+        floor = Scene(tuple(pair.reference.objects) + extra, None, "floor")
+        a = screening.estimate(pair.target, floor, list(pair.roi_ids), top_k=3)
+        b = full.estimate(pair.target, floor, list(pair.roi_ids), top_k=3)
+        assert a.status == b.status and len(a.maps) == len(b.maps), pair.name
+        for m, n in zip(a.maps, b.maps):
+            assert m.matches == n.matches and abs(m.cost - n.cost) < 1e-3, pair.name
+            np.testing.assert_allclose(m.mapped_points, n.mapped_points, atol=2e-3, rtol=0)
+    assert sum(acted) >= 3
