@@ -9,7 +9,8 @@ They are kept per scene, keyed by the scene's keypoints and the field
 (``field.feature_cache.feature_key``): in memory for the estimator's life (a
 second region mapped into the same room, what the Blender panel does when the
 user tries another selection, skips the expensive part) and, given a
-``FeatureCache``, on disk for other processes and sessions.
+``FeatureCache``, on disk for other processes and sessions, beside the
+scene's keypoints.
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ from .mapping.coarse_to_fine import (
 from .mapping.scenemap import SceneMap, scene_map_from_json
 from .options import SEED, TOP_K
 from .preset import Preset
-from .scene.keypoints import KeypointScene, build_keypoint_scene
+from .scene.keypoints import KeypointScene, build_keypoint_scene, keypoint_key
 from .scene.scene import Scene, resolve_ids, scene_fingerprint
 
 RESULT_FORMAT = "scene-analogy.result/1"
@@ -98,15 +99,35 @@ class Estimator:
         self._keypoints: OrderedDict[str, tuple[KeypointScene, list[str]]] = OrderedDict()
 
     def keypoint_scene(self, scene: Scene) -> tuple[KeypointScene, list[str]]:
-        """The scene's keypoints and label warnings; kept for the last few scenes."""
+        """The scene's keypoints and label warnings; kept for the last few scenes, and with
+        a ``feature_cache`` on disk beside the features."""
         key = scene_fingerprint(scene)
         if key not in self._keypoints:
-            self._keypoints[key] = build_keypoint_scene(scene, self.preset.keypoints_per_object)
+            self._keypoints[key] = self._sampled(scene, key)
             while len(self._keypoints) > 2 * self._cache_size:
                 self._keypoints.popitem(last=False)
         self._keypoints.move_to_end(key)
         kp, warnings = self._keypoints[key]
         return kp, list(warnings)
+
+    def _sampled(self, scene: Scene, digest: str) -> tuple[KeypointScene, list[str]]:
+        """The scene's keypoints from the disk cache, else sampled (and stored there).
+
+        A folder that cannot be written is reported once the features are stored
+        (``_store``), so a failed write here is not reported twice."""
+        budget = self.preset.keypoints_per_object
+        if self.feature_cache is None:
+            return build_keypoint_scene(scene, budget)
+        key = keypoint_key(digest, budget)
+        stored = self.feature_cache.load_keypoints(key)
+        if stored is not None:
+            return stored
+        sampled = build_keypoint_scene(scene, budget)
+        try:
+            self.feature_cache.save_keypoints(key, *sampled)
+        except OSError:
+            pass
+        return sampled
 
     def keypoint_features(self, kp: KeypointScene) -> KeypointFeatures:
         """The field at the scene's keypoints, computed where read; kept per scene."""

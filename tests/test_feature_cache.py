@@ -14,7 +14,9 @@ from core import Estimator, FeatureCache, load_preset, write_scene
 from core.errors import BadInput
 from core.field.feature_cache import feature_key
 from core.field.keypoint_features import KeypointFeatures
-from core.scene.keypoints import build_keypoint_scene
+from core import estimator as estimator_module
+from core.scene.keypoints import build_keypoint_scene, keypoint_key
+from core.scene.scene import scene_fingerprint
 
 ROI = ["Desk", "Chair", "Lamp"]
 
@@ -89,15 +91,19 @@ def test_reference_features_only_near_places_that_could_host_the_region(pair, pr
     assert big_field.queries < 0.5 * len(kp.points)
 
 
-def test_a_new_estimator_reads_the_features_from_disk(tmp_path, pair, preset):
+def test_a_new_estimator_reads_the_keypoints_and_features_from_disk(tmp_path, pair, preset, monkeypatch):
     target, reference, _ = pair
     cache = FeatureCache.at(tmp_path / "cache")
     first, first_field = counting(preset, cache)
     a = first.estimate(target, reference, ROI, top_k=2)
-    assert first_field.queries > 0 and len(list((tmp_path / "cache").glob("*.npz"))) == 2
+    # the keypoints and the features of both rooms
+    assert first_field.queries > 0 and len(list((tmp_path / "cache").glob("*.npz"))) == 4
     second, second_field = counting(preset, cache)
+    sampled = []
+    monkeypatch.setattr(estimator_module, "build_keypoint_scene",
+                        lambda *args: sampled.append(args) or build_keypoint_scene(*args))
     b = second.estimate(target, reference, ROI, top_k=2)
-    assert second_field.queries == 0
+    assert second_field.queries == 0 and sampled == []
     same_maps(a, b)
     # another region of the same rooms reads what is there and adds what is missing
     third, third_field = counting(preset, cache)
@@ -108,18 +114,47 @@ def test_a_new_estimator_reads_the_features_from_disk(tmp_path, pair, preset):
 def test_a_corrupt_or_foreign_file_is_recomputed_and_replaced(tmp_path, pair, preset):
     target, reference, _ = pair
     cache = FeatureCache.at(tmp_path)
-    a = counting(preset, cache)[0].estimate(target, reference, ROI)
-    files = sorted(tmp_path.glob("*.npz"))
-    files[0].write_bytes(b"PK\x03\x04 not a zip")
-    np.savez(files[1], key=np.array("another key"), count=np.array(3),
+    est, field = counting(preset, cache)
+    a = est.estimate(target, reference, ROI)
+    kt, kr = (build_keypoint_scene(scene, preset.keypoints_per_object)[0] for scene in (target, reference))
+    cache.path(feature_key(kt, field.fingerprint)).write_bytes(b"PK\x03\x04 not a zip")
+    np.savez(cache.path(feature_key(kr, field.fingerprint)), key=np.array("another key"), count=np.array(3),
              index=np.arange(3), values=np.zeros((3, 4), np.float32))
     est, field = counting(preset, cache)
     b = est.estimate(target, reference, ROI)
     assert field.queries > 0
     same_maps(a, b, atol=1e-4)
-    kp, _ = build_keypoint_scene(reference)
-    key = feature_key(kp, field.fingerprint)
-    assert cache.load(key, len(kp.points), field.dim) is not None
+    key = feature_key(kr, field.fingerprint)
+    assert cache.load(key, len(kr.points), field.dim) is not None
+
+
+def test_stored_keypoints_equal_sampled_ones_and_bad_files_are_resampled(tmp_path, pair, preset):
+    target, reference, _ = pair
+    cache = FeatureCache.at(tmp_path)
+    budget = preset.keypoints_per_object
+    key = keypoint_key(scene_fingerprint(reference), budget)
+    assert keypoint_key(scene_fingerprint(target), budget) != key != keypoint_key(scene_fingerprint(reference), 20)
+    kp, warnings = build_keypoint_scene(reference, budget)
+    cache.save_keypoints(key, kp, warnings + ["a warning"])
+    loaded, loaded_warnings = cache.load_keypoints(key)
+    assert loaded_warnings == warnings + ["a warning"]
+    assert (loaded.object_ids, loaded.labels) == (kp.object_ids, kp.labels)
+    for name in ("points", "classes", "owner", "rank"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(kp, name))
+    assert loaded.fingerprint == kp.fingerprint          # so its features are found too
+    assert cache.load_keypoints("0" * 64) is None
+    a = Estimator(preset, feature_cache=cache).estimate(target, reference, ROI)
+    for damage in (b"PK\x03\x04 not a zip", None):
+        if damage is None:                               # valid arrays that do not fit together
+            np.savez(cache.path(key), key=np.array(key), points=kp.points, classes=kp.classes,
+                     owner=kp.owner + 1000, rank=kp.rank, object_ids=np.array(kp.object_ids),
+                     labels=np.array(kp.labels), warnings=np.array([], dtype=str))
+        else:
+            cache.path(key).write_bytes(damage)
+        assert cache.load_keypoints(key) is None
+        b = Estimator(preset, feature_cache=cache).estimate(target, reference, ROI)
+        same_maps(a, b)
+        assert cache.load_keypoints(key)[0].fingerprint == kp.fingerprint   # rewritten
 
 
 def test_cache_never_unpickles(tmp_path):
@@ -186,7 +221,7 @@ def test_cache_dir_must_be_a_folder(tmp_path, pair):
                  "--roi", "Desk,Chair", "--out", tmp_path / "out.json", "--cache-dir", tmp_path / "c",
                  "--preset", "untrained")
     assert r.returncode == 0, r.stderr
-    assert len(list((tmp_path / "c").glob("*.npz"))) == 2
+    assert len(list((tmp_path / "c").glob("*.npz"))) == 4        # keypoints and features of two scenes
 
 
 def test_the_torch_backend_gives_the_same_maps_and_its_own_cache_files(tmp_path, pair):
@@ -202,7 +237,8 @@ def test_the_torch_backend_gives_the_same_maps_and_its_own_cache_files(tmp_path,
                      "--preset", "untrained", "--field-backend", backend)
         assert r.returncode == 0, r.stderr
         results[backend] = json.loads(out.read_text())
-    assert len(list((tmp_path / "c").glob("*.npz"))) == 4        # two scenes x two backends
+    # keypoints of two scenes (one file each, whatever the backend), features of two scenes x two backends
+    assert len(list((tmp_path / "c").glob("*.npz"))) == 6
     numpy_maps, torch_maps = results["numpy"]["maps"], results["torch"]["maps"]
     assert [m["matches"] for m in numpy_maps] == [m["matches"] for m in torch_maps]
     for m, n in zip(numpy_maps, torch_maps):

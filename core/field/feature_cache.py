@@ -1,4 +1,4 @@
-"""Keypoint features on disk: a cache shared by processes and sessions (paper §3.3).
+"""Keypoints and their features on disk: a cache shared by processes and sessions (paper §3.3).
 
 The features of a scene's keypoints depend only on the keypoints (positions,
 classes, owners, farthest-point ranks) and on the field (its config, weights
@@ -7,6 +7,11 @@ and backend), so ``feature_key`` hashes exactly those, and a room seen before
 instead of the field. One file per key, ``<key>.npz``, holds the computed rows
 (``KeypointFeatures.rows``: indices and features), the key and the keypoint
 count; no pickle (``np.load(allow_pickle=False)``).
+
+The keypoints themselves are kept beside them (``keypoint_key``: the scene's
+content, the budget, the label vocabulary and the sampling's version): a
+reference of 1,000 objects takes 0.16 s to sample, a third of an estimate
+whose features come from disk.
 
 Safe for concurrent use: a file is written to a temporary file in the same
 folder and renamed into place (``os.replace``), so readers see a whole file or
@@ -30,6 +35,7 @@ import numpy as np
 
 from ..errors import BadInput
 from ..scene.keypoints import KeypointScene
+from ..scene.labels import NUM_CLASSES
 
 SUFFIX = ".npz"
 TEMP_SUFFIX = ".tmp"
@@ -102,13 +108,53 @@ class FeatureCache:
             new = ~np.isin(stored[0], index)
             index = np.concatenate([index, stored[0][new]])
             values = np.concatenate([values, stored[1][new]])
+        self._write(key, count=np.array(count), index=np.asarray(index, dtype=np.int64),
+                    values=np.asarray(values, dtype=np.float32))
+
+    def load_keypoints(self, key: str) -> tuple[KeypointScene, list[str]] | None:
+        """The keypoint scene stored under ``key`` (``keypoint_key``) and its label warnings,
+        or None when there is no valid file for it."""
+        path = self.path(key)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if str(data["key"]) != key:
+                    return None
+                points, classes, owner, rank = (data[k] for k in ("points", "classes", "owner", "rank"))
+                ids, labels, warnings = (data[k].tolist() for k in ("object_ids", "labels", "warnings"))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return None
+        m = len(points)
+        if (points.shape != (m, 3) or not np.all(np.isfinite(points))
+                or any(a.shape != (m,) or not np.issubdtype(a.dtype, np.integer)
+                       for a in (classes, owner, rank))
+                or len(ids) != len(labels) or not all(isinstance(x, str) for x in ids + labels + warnings)
+                or (m and (owner.min() < -1 or owner.max() >= len(ids)
+                           or classes.min() < 0 or classes.max() >= NUM_CLASSES))):
+            return None
+        try:
+            os.utime(path)
+        except OSError:
+            pass
+        kp = KeypointScene(points.astype(np.float64), classes.astype(np.int64), owner.astype(np.int64),
+                           tuple(ids), tuple(labels), rank.astype(np.int64))
+        return kp, warnings
+
+    def save_keypoints(self, key: str, kp: KeypointScene, warnings: list[str]) -> None:
+        """Store a keypoint scene and its label warnings under ``key``, atomically; then evict.
+
+        Raises OSError when the folder cannot be written.
+        """
+        self._write(key, points=kp.points, classes=kp.classes, owner=kp.owner, rank=kp.rank,
+                    object_ids=np.array(kp.object_ids, dtype=str), labels=np.array(kp.labels, dtype=str),
+                    warnings=np.array(warnings, dtype=str))
+
+    def _write(self, key: str, **arrays: np.ndarray) -> None:
+        """Write ``<key>.npz`` (the key and ``arrays``) through a temporary file; then evict."""
         self.folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{key[:16]}.", suffix=TEMP_SUFFIX)
         try:
             with os.fdopen(fd, "wb") as f:
-                np.savez(f, key=np.array(key), count=np.array(count),
-                         index=np.asarray(index, dtype=np.int64),
-                         values=np.asarray(values, dtype=np.float32))
+                np.savez(f, key=np.array(key), **arrays)
             os.replace(tmp, self.path(key))
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

@@ -8,13 +8,14 @@ normalised to the model vocabulary here, once, and unknown ones reported.
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .labels import OTHER, class_index, normalise_label, unknown_label_warnings
+from .labels import OTHER, class_index, labels_json, normalise_label, unknown_label_warnings
 from .sampling import farthest_point_samplings
 from .scene import Scene
 
@@ -120,3 +121,16 @@ def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene,
                         owner=np.concatenate(owner), object_ids=tuple(scene.ids),
                         labels=tuple(labels), rank=np.concatenate(rank))
     return kps, warnings
+
+
+KEYPOINTS_VERSION = 1   # of the sampling and of the stored form: cached keypoints of another are never read
+
+
+def keypoint_key(scene_digest: str, budget: int) -> str:
+    """What a scene's keypoints depend on, as a hex digest: the scene's content
+    (``scene.scene_fingerprint``), the budget, the label vocabulary and synonyms (they
+    decide classes and labels) and ``KEYPOINTS_VERSION``."""
+    h = hashlib.sha256(f"keypoints/{KEYPOINTS_VERSION}:{budget}:{scene_digest}:".encode())
+    h.update(json.dumps(labels_json(), sort_keys=True).encode())
+    return h.hexdigest()
+
