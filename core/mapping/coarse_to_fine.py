@@ -7,10 +7,11 @@
 2. Affine pool: every same-label (RoI object, reference object) pair x N_rot
    yaws x {no mirror, mirror}, translation centroid to centroid (supp. A.2);
    the yaws are offset so that the pair's principal axes align.
-3. Coarse cost Eq. 5 (mean over RoI points of |D_tgt(p) - D_ref(Ap + b)|),
-   after a geometric screen of a large pool (``screened``), keep K_coarse, merge duplicates, re-seat each candidate on its
-   Hungarian-matched centroids, outlier objects by that matching (2 m); a
-   candidate needs two inlier objects and more than half of the RoI.
+3. Coarse cost Eq. 5 (mean over RoI points of |D_tgt(p) - D_ref(Ap + b)|)
+   after a geometric screen of a large pool (``screened``), keep K_coarse,
+   merge duplicates, re-seat each candidate on its Hungarian-matched centroids,
+   outlier objects by that matching (2 m); a candidate needs two inlier objects
+   and more than half of the RoI.
 4. Refine yaw, translation and per-axis (planar) scale with Adam. This and
    every later descent return their best iterate (``BestIterate``).
 5. Local stage: per-object planar rigid motions on Eq. 6, then every matched
@@ -203,7 +204,7 @@ class SurfaceTerm:
             j = j.reshape(len(sel), k)
             out[sel, :k] = np.where(np.isfinite(d.reshape(len(sel), k)),
                                     self.members[c][np.minimum(j, tree.n - 1)], -1)
-        return SurfaceNeighbours(out, self.points[np.maximum(out, 0)], out < 0)
+        return SurfaceNeighbours(self.points[np.maximum(out, 0)], out < 0)
 
     def cost_and_gradient(self, y: np.ndarray, near: "SurfaceNeighbours | None" = None
                           ) -> tuple[np.ndarray, np.ndarray]:
@@ -226,11 +227,10 @@ class SurfaceTerm:
 
 @dataclass(frozen=True)
 class SurfaceNeighbours:
-    """Per point, candidate same-class keypoints of a ``SurfaceTerm``: (M, count) rows of its
-    ``points`` (-1 where a point has fewer), their positions (M, count, 3) and which are
-    missing, kept while the search is reused."""
+    """Per point, the positions of its candidate same-class keypoints of a ``SurfaceTerm``
+    (M, count, 3) and which of the ``count`` slots are empty (M, count), kept while the
+    search is reused."""
 
-    index: np.ndarray
     points: np.ndarray
     missing: np.ndarray
 
