@@ -48,6 +48,14 @@ def feature_key(kp: KeypointScene, field_fingerprint: str) -> str:
     return hashlib.sha256(f"{field_fingerprint}:{kp.fingerprint}".encode()).hexdigest()
 
 
+def _touch(path: Path) -> None:
+    """Mark a file as just used (the eviction goes by modification time); best effort."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
 @dataclass(frozen=True)
 class FeatureCache:
     """A folder of feature files with a size limit (least recently used files go first)."""
@@ -92,10 +100,7 @@ class FeatureCache:
                 or (len(index) and (index.min() < 0 or index.max() >= count))
                 or not np.all(np.isfinite(values))):
             return None
-        try:
-            os.utime(path)
-        except OSError:
-            pass
+        _touch(path)
         return index.astype(np.int64), values
 
     def save(self, key: str, count: int, index: np.ndarray, values: np.ndarray) -> None:
@@ -131,10 +136,7 @@ class FeatureCache:
                 or (m and (owner.min() < -1 or owner.max() >= len(ids)
                            or classes.min() < 0 or classes.max() >= NUM_CLASSES))):
             return None
-        try:
-            os.utime(path)
-        except OSError:
-            pass
+        _touch(path)
         kp = KeypointScene(points.astype(np.float64), classes.astype(np.int64), owner.astype(np.int64),
                            tuple(ids), tuple(labels), rank.astype(np.int64))
         return kp, warnings

@@ -727,11 +727,15 @@ class MapProblem:
                                                preset.wall_weight, preset.wall_cap))
 
 
+def _warped_centroids(problem: MapProblem, cands: Candidates) -> np.ndarray:
+    """(C, K, 3) the RoI objects' centroids under each candidate's affine map."""
+    return problem.roi_centroids @ cands.A().transpose(0, 2, 1) + cands.b[:, None, :]
+
+
 def _matches(problem: MapProblem, cands: Candidates, threshold: float) -> list[list[int | None]]:
     """Each candidate's matching of the RoI objects (``match_objects``)."""
-    warped = problem.roi_centroids @ cands.A().transpose(0, 2, 1) + cands.b[:, None, :]
     labels = [problem.target.labels[i] for i in problem.roi]
-    return match_objects(warped, labels, problem.reference, threshold)
+    return match_objects(_warped_centroids(problem, cands), labels, problem.reference, threshold)
 
 
 def align_to_matches(cands: Candidates, src: np.ndarray, dst: np.ndarray, matched: np.ndarray
@@ -799,8 +803,7 @@ def inlier_bound(problem: MapProblem, cands: Candidates, threshold: float) -> np
 
     A micrometre of slack keeps the bound safe from rounding differences."""
     reach = threshold + 1e-6
-    warped = problem.target.centroids[problem.roi] @ cands.A().transpose(0, 2, 1) \
-        + cands.b[:, None, :]
+    warped = _warped_centroids(problem, cands)
     labels = [problem.target.labels[i] for i in problem.roi]
     count = np.zeros(len(cands.cost), dtype=np.int64)
     for label in set(labels):
@@ -1129,17 +1132,18 @@ def _final_maps(problem: MapProblem, cost_fn: MapCost, cands: Candidates, delta:
     out = []
     for c, match in enumerate(matches):
         keep_local = c in local and (preset.register_objects or local_cost[c] < cands.cost[c])
-        chosen = local[c] if keep_local else SceneMap(
-            A=As[c], b=cands.b[c], control_points=np.zeros((0, 3)), displacements=np.zeros((0, 3)),
-            smoothing=preset.tps_smoothing)
-        cost = float(local_cost[c]) if keep_local else float(cands.cost[c])
+        if keep_local:
+            control, shift = local[c].control_points, local[c].displacements
+            cost, image = float(local_cost[c]), mapped[c]
+        else:                                    # the affine map alone
+            control, shift = np.zeros((0, 3)), np.zeros((0, 3))
+            cost, image = float(cands.cost[c]), points @ As[c].T + cands.b[c]
         pairs = {problem.target.object_ids[problem.roi[k]]:
                  (problem.reference.object_ids[m] if m is not None else None)
                  for k, m in enumerate(match)}
-        out.append(SceneMap(A=As[c], b=cands.b[c], control_points=chosen.control_points,
-                            displacements=chosen.displacements, smoothing=preset.tps_smoothing,
-                            cost=cost + float(cands.context[c]), matches=pairs, roi_points=points.copy(),
-                            mapped_points=mapped[c] if keep_local else points @ As[c].T + cands.b[c]))
+        out.append(SceneMap(A=As[c], b=cands.b[c], control_points=control, displacements=shift,
+                            smoothing=preset.tps_smoothing, cost=cost + float(cands.context[c]),
+                            matches=pairs, roi_points=points.copy(), mapped_points=image))
     return out
 
 
