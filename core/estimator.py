@@ -202,7 +202,8 @@ class Estimator:
             ref_field = InterpolatedField(kr.points, reference_features, self.preset.idw_neighbours,
                                           self.preset.idw_softening)
             report(0.3, "affine maps")
-            problem = MapProblem(kt, kr, roi, kt.points[roi_index], roi_owner, roi_features, ref_field)
+            problem = MapProblem(kt, kr, roi, kt.points[roi_index], roi_owner, roi_features, ref_field,
+                                 target_features)
             estimated = estimate_maps(problem, self.preset, top_k, report, check, places)
         else:
             warnings.append("the reference has no object with a label of the region of interest")

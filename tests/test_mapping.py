@@ -14,6 +14,7 @@ from core.field.descriptor import DescriptorField, FieldConfig
 from core.field.keypoint_features import KeypointFeatures
 from core.geometry.rigid import rotation_z
 from core.mapping.coarse_to_fine import (
+    ranked_costs,
     ContextTerm,
     SURFACE_SLACK,
     BestIterate,
@@ -642,7 +643,8 @@ def _problem(estimator: Estimator, target: Scene, reference: Scene, roi_ids: lis
     index, owner = roi_keypoints(kt, roi)
     field = InterpolatedField(kr.points, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
                               estimator.preset.idw_softening)
-    return MapProblem(kt, kr, roi, kt.points[index], owner, estimator.keypoint_features(kt).take(index), field)
+    features = estimator.keypoint_features(kt)
+    return MapProblem(kt, kr, roi, kt.points[index], owner, features.take(index), field, features)
 
 
 def test_screening_keeps_the_best_coarse_candidates_of_a_large_pool():
@@ -716,3 +718,40 @@ def test_screening_keeps_the_maps_of_evaluation_like_pairs_on_a_whole_floor(eval
             assert m.matches == n.matches and abs(m.cost - n.cost) < 1e-3, pair.name
             np.testing.assert_allclose(m.mapped_points, n.mapped_points, atol=2e-3, rtol=0)
     assert sum(acted) >= 3
+
+
+def test_reverse_cost_prefers_the_true_motion_to_a_squash_or_a_shift(estimator):
+    """Read backwards, the true motion carries the matched reference objects onto the RoI;
+    the same motion squashed by 0.7 about the group (or shifted by 0.3 m) does not."""
+    target, reference, motion = desk_pair(0, 1.1, True)
+    problem = _problem(estimator, target, reference, ROI)
+    reverse = problem.reverse(estimator.preset)
+    matched = [problem.reference.index_of("ref_" + k) for k in ROI]
+    A, b = motion.matrix, motion.translation
+    centre = problem.roi_points.mean(axis=0)
+    squash = np.diag([0.7, 1.0, 1.0])
+    A_squashed = A @ squash
+    b_squashed = motion.apply(centre) - A_squashed @ centre
+    true = reverse.of_map(A, b, matched)
+    assert true < 0.5 * reverse.of_map(A_squashed, b_squashed, matched)
+    assert true < 0.5 * reverse.of_map(A, b + np.array([0.3, 0.0, 0.0]), matched)
+    assert reverse.of_map(A, b, []) == 0.0
+    assert problem.reverse(dataclasses.replace(estimator.preset, reverse_weight=0.0)) is None
+
+
+def test_final_maps_are_ranked_with_the_reverse_cost_and_validated_by_their_cost():
+    def scene_map(cost: float, offset: float) -> SceneMap:
+        pts = np.zeros((4, 3)) + offset
+        return SceneMap(A=np.eye(3), b=np.zeros(3), control_points=np.zeros((0, 3)),
+                        displacements=np.zeros((0, 3)), cost=cost, matches={"o": "r"},
+                        roi_points=pts, mapped_points=pts)
+
+    preset = load_preset()
+    classes = np.zeros(4, dtype=int)
+    cheap, dear = scene_map(0.5, 0.0), scene_map(0.6, 1.0)
+    invalid = scene_map(preset.rho_valid + 0.1, 2.0)
+    assert distinct_valid([cheap, dear], 2, preset, classes) == [cheap, dear]
+    # the cheaper map carried home worse ranks second; validity stays the cost's
+    assert distinct_valid([cheap, dear, invalid], 3, preset, classes,
+                          np.array([0.9, 0.7, 0.0])) == [dear, cheap]
+    assert ranked_costs([cheap, dear], [[0], [0]], None, 1.0).tolist() == [0.5, 0.6]

@@ -109,8 +109,10 @@ def test_places_are_capped_by_top_k_and_plain_top_k_repeats_a_place(office):
     estimator = Estimator(load_preset())
     two = estimator.estimate(target, reference, ROI, top_k=2, places=True)
     assert len(two.maps) == 2 and not claim_conflicts(two.maps, [0, 1])
-    plain = estimator.estimate(target, reference, ROI, top_k=4)
-    assert claim_conflicts(plain.maps, range(len(plain.maps)))   # why places mode exists
+    # plain top-K ranks variants of a place after the other places (the reverse cost), but
+    # asked for more maps than there are places it repeats one: why places mode exists
+    plain = estimator.estimate(target, reference, ROI, top_k=6)
+    assert len(plain.maps) > 4 and claim_conflicts(plain.maps, range(len(plain.maps)))
 
 
 def test_cli_places_flag_gives_the_api_maps(office, tmp_path):
@@ -127,3 +129,14 @@ def test_cli_places_flag_gives_the_api_maps(office, tmp_path):
     api = Estimator(load_preset()).estimate(target, reference, ROI, top_k=8, places=True)
     assert [m["matches"] for m in json.loads((tmp_path / "out.json").read_text())["maps"]] == \
         [m.matches for m in api.maps]
+
+
+def test_distinct_places_follow_the_ranking_and_skip_invalid_maps():
+    def scene_map(cost: float, claim: str) -> SceneMap:
+        return SceneMap(A=np.eye(3), b=np.zeros(3), control_points=np.zeros((0, 3)),
+                        displacements=np.zeros((0, 3)), cost=cost, matches={"Desk": claim})
+
+    a, b, c = scene_map(0.5, "d1"), scene_map(0.6, "d2"), scene_map(2.0, "d3")
+    assert distinct_places([a, b, c], 3, 1.0) == [a, b]
+    assert distinct_places([a, b, c], 3, 1.0, rank=[0.9, 0.7, 0.1]) == [b, a]
+    assert distinct_places([a, b, c], 1, 1.0, rank=[0.9, 0.7, 0.1]) == [b]

@@ -64,9 +64,11 @@ def test_train_checkpoint_resume_export(tmp_path):
     paired = tmp_path / "paired"
     res = run("--out", str(paired), "--cache", str(cache), "--iterations", "2", "--checkpoint-every", "2",
               "--validate-every", "2", "--init", str(out / "field.npz"),
-              "--network", json.dumps({"pair_hidden": 8}), *TINY[2:])
+              "--network", json.dumps({"pair_hidden": 8}), "--hard-negatives", "0.5", *TINY[2:])
     assert res.returncode == 0, res.stderr[-2000:]
-    assert load_field(paired / "field.npz").arrays["pair.w2"].shape == (w.config.layers * w.config.heads, 8)
+    paired_field = load_field(paired / "field.npz")
+    assert paired_field.arrays["pair.w2"].shape == (w.config.layers * w.config.heads, 8)
+    assert paired_field.meta["train_config"]["hard_negatives"] == 0.5
     res = run("--out", str(tuned), "--init", str(out / "field.npz"), "--network", json.dumps({"ff": 64}))
     assert res.returncode == 2 and "--init: parameter 'layer0.ff.w1'" in res.stderr
 

@@ -10,11 +10,17 @@ from scipy.spatial import cKDTree
 from core.data.procedural import generate_room
 from core.data.shapes import Shape, ShapeLibrary, box_size, place_shape, to_canonical
 from core.scene.scene import Scene, SceneObject
+from core.field.descriptor import DescriptorField, load_field
+from core.preset import load_preset
+from core.scene.keypoints import build_keypoint_scene
 from core.train.triplets import (
     GRID,
+    HARD_TRANSLATION,
+    HARD_YAW,
     Triplet,
     context_focus,
     make_triplet,
+    mirror_about,
     perturb_context,
     perturb_poses,
     triplet_stream,
@@ -236,3 +242,62 @@ def test_positive_jitter_moves_objects_and_their_counterparts_together(room, sha
         shifts.append(np.abs(b.matrix_world[:2, 3] - a.matrix_world[:2, 3]))
     assert 0.02 < np.max(shifts) <= 0.2
     np.testing.assert_allclose(jit.negative.objects[0].points, plain.negative.objects[0].points)
+
+
+def _hard_triplets(room, shapes, count: int) -> list[Triplet]:
+    rng = np.random.default_rng(11)
+    return [make_triplet(room, shapes, rng, n_queries=64, hard_share=1.0) for _ in range(count)]
+
+
+def test_hard_share_zero_keeps_the_paper_stream(room, shapes):
+    """Without hard triplets the random stream (and so earlier runs) is unchanged."""
+    a = make_triplet(room, shapes, np.random.default_rng(4), n_queries=64)
+    b = make_triplet(room, shapes, np.random.default_rng(4), n_queries=64, hard_share=0.0)
+    np.testing.assert_array_equal(a.queries, b.queries)
+    for x, y in zip(a.negative.objects, b.negative.objects):
+        np.testing.assert_array_equal(x.points, y.points)
+
+
+def test_rearranged_hard_negative_moves_every_object_a_little(room, shapes):
+    kinds = set()
+    for t in _hard_triplets(room, shapes, 12):
+        if len(set(t.query_objects.tolist())) == 1:        # a mirrored one
+            kinds.add("mirrored")
+            continue
+        kinds.add("rearranged")
+        assert t.negative.ids == room.ids
+        for a, n in zip(room.objects, t.negative.objects):
+            shift = np.abs(n.matrix_world[:2, 3] - a.matrix_world[:2, 3])
+            assert np.all(shift <= HARD_TRANSLATION + 1e-9)
+            turn = np.arctan2(*(n.matrix_world[:2, :2] @ np.linalg.inv(a.matrix_world[:2, :2]))[::-1, 0])
+            assert abs(turn) <= HARD_YAW + 1e-9
+    assert kinds == {"rearranged", "mirrored"}
+
+
+def test_mirror_keeps_the_focus_box_and_reflects_the_rest(room):
+    matrices = np.stack([o.matrix_world for o in room.objects])
+    focus = context_focus(room, np.random.default_rng(0))
+    mirrored = mirror_about(room, matrices, focus)
+    centre, normal = matrices[focus, :3, 3], matrices[focus, :3, 0] / np.linalg.norm(matrices[focus, :3, 0])
+    np.testing.assert_allclose(mirrored.objects[focus].matrix_world[:3, 3], centre, atol=1e-12)
+    for a, m in zip(room.objects, mirrored.objects):
+        # a reflection: distances kept, signed distance to the plane negated
+        np.testing.assert_allclose((m.points - centre) @ normal, -((a.points - centre) @ normal), atol=1e-9)
+        np.testing.assert_allclose(np.linalg.det(m.matrix_world[:3, :3]), -np.linalg.det(a.matrix_world[:3, :3]))
+    np.testing.assert_allclose(mirror_about(mirrored, np.stack([o.matrix_world for o in mirrored.objects]),
+                                            focus).objects[0].points, room.objects[0].points, atol=1e-9)
+
+
+def test_mirrored_negative_is_the_field_at_the_mirror_image(room):
+    """The field cannot tell a whole scene from its mirror image, so the mirrored negative at
+    q is the original field at q's reflection: the other side of the focus object."""
+    matrices = np.stack([o.matrix_world for o in room.objects])
+    focus = context_focus(room, np.random.default_rng(0))
+    mirrored = mirror_about(room, matrices, focus)
+    field = DescriptorField(load_field(load_preset("untrained").field_path))
+    centre, normal = matrices[focus, :3, 3], matrices[focus, :3, 0] / np.linalg.norm(matrices[focus, :3, 0])
+    q = room.objects[focus].points[:20] + 0.01
+    reflected = q - 2.0 * ((q - centre) @ normal)[:, None] * normal
+    kp_room, _ = build_keypoint_scene(room, 50)
+    kp_mirror, _ = build_keypoint_scene(mirrored, 50)
+    np.testing.assert_allclose(field.describe(kp_mirror, q), field.describe(kp_room, reflected), atol=2e-5)

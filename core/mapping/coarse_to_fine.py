@@ -21,18 +21,19 @@
    spline of Eq. 4 is fitted to the result with smoothing lambda
    (``SceneMap``).
 6. Top-K distinct maps under rho_valid, else "unmappable", in the order of
-   ``selection.preferred_order``: full matches first, then cost, near ties
-   between interchangeable maps (a symmetry of the group apart) by
-   orientation; or, for every analogous place, top-K maps claiming pairwise
-   different reference objects (``places.py``).
+   ``selection.preferred_order``: full matches first, then the cost plus the
+   map's reverse cost (``ReverseCost``: the matched reference objects carried
+   back onto the RoI), near ties between interchangeable maps (a symmetry of
+   the group apart) by orientation; or, for every analogous place, top-K maps
+   claiming pairwise different reference objects (``places.py``).
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
 to the nearest same-label reference keypoint), candidates are ranked with a
 context penalty (``ContextTerm``: do the objects around the RoI land on
 reference objects of their labels? optionally with ``walls.WallTerm``: do
 points near a wall stay near one?), the local stage starts with per-object
-rigid motions (``rigid_object_displacements``) and registration. The presets
-switch them on.
+rigid motions (``rigid_object_displacements``) and registration, and the
+final maps are also ranked by their reverse cost. The presets switch them on.
 """
 from __future__ import annotations
 
@@ -184,7 +185,12 @@ class SurfaceTerm:
     def of(cls, reference: KeypointScene, classes: np.ndarray, beta: float, cap: float) -> "SurfaceTerm":
         """The term for RoI points of ``classes`` (a class the reference lacks costs the cap)."""
         keep = reference.object_mask & np.isin(reference.classes, classes)
-        points, point_classes = reference.points[keep], reference.classes[keep]
+        return cls.over(reference.points[keep], reference.classes[keep], classes, beta, cap)
+
+    @classmethod
+    def over(cls, points: np.ndarray, point_classes: np.ndarray, classes: np.ndarray, beta: float,
+             cap: float) -> "SurfaceTerm":
+        """The term onto ``points`` (of ``point_classes``) for query points of ``classes``."""
         members = {int(c): np.flatnonzero(point_classes == c) for c in np.unique(point_classes)}
         return cls(points, members, {c: cKDTree(points[m]) for c, m in members.items()},
                    np.asarray(classes), beta, cap)
@@ -683,6 +689,59 @@ def optimise_displacements(base: np.ndarray, weight: np.ndarray, cost_fn: MapCos
 # ----------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
+class ReverseCost:
+    """A map read backwards: how well its inverse carries the matched reference objects home.
+
+    Eq. 5-6 score a map one way: the RoI points carried into the reference.
+    Read backwards, the keypoints of the reference objects the map matched are
+    carried by the inverse of its affine part (the thin-plate spline has no
+    closed-form inverse) back into the target, where they should carry the
+    descriptors of the RoI objects they land on (the interpolated target field,
+    Eq. 5 with the scenes' roles swapped) and lie on the RoI objects of their
+    class (the surface term, same weight and cap). The inverse estimate of a
+    pair (Bi-PCP, paper §4.1) ranks the same correspondence by the same two
+    directions with the roles swapped, so forward and inverse choices agree
+    more often (issue 15, item 3). It also penalises a map that reaches a
+    differently sized or arranged instance by squashing the region: read
+    backwards, that squash is a stretch that carries the instance off the RoI
+    (validation group-level pairs, planar scales of 0.65-0.9 on the wrongly
+    chosen maps). Not in the paper.
+    """
+
+    field: InterpolatedField        # D_tgt, interpolated over the target keypoints
+    reference: KeypointScene
+    reference_features: KeypointFeatures
+    roi_points: np.ndarray          # (N, 3) P_RoI: the surfaces the keypoints should land on
+    roi_classes: np.ndarray         # (N,)
+    surface_weight: float
+    surface_cap: float
+
+    def of_map(self, A: np.ndarray, b: np.ndarray, matched: list[int]) -> float:
+        """Mean reverse cost of the map (A, b) over the keypoints of the ``matched``
+        reference objects (0 when it matched none)."""
+        if not matched:
+            return 0.0
+        index = np.concatenate([np.flatnonzero(self.reference.owner == j) for j in matched])
+        back = (self.reference.points[index] - b) @ np.linalg.inv(A).T
+        classes = self.reference.classes[index]
+        surface = (SurfaceTerm.over(self.roi_points, self.roi_classes, classes, self.surface_weight,
+                                    self.surface_cap) if self.surface_weight > 0 else None)
+        cost = MapCost(self.field, self.reference_features.take(index), surface)
+        per_point, _ = cost.per_point(back[None], with_gradient=False)
+        return float(per_point.mean())
+
+
+def ranked_costs(maps: list[SceneMap], matches: list[list[int | None]], reverse: "ReverseCost | None",
+                 weight: float) -> np.ndarray:
+    """What the final maps are ranked by: their cost plus ``weight`` times the reverse cost."""
+    cost = np.array([m.cost for m in maps], dtype=float)
+    if reverse is None or weight == 0:
+        return cost
+    return cost + weight * np.array([reverse.of_map(m.A, m.b, [j for j in match if j is not None])
+                                     for m, match in zip(maps, matches)])
+
+
+@dataclass(frozen=True)
 class MapProblem:
     """Everything the map estimation needs, features already computed."""
 
@@ -693,6 +752,7 @@ class MapProblem:
     roi_owner: np.ndarray          # (N,) position in ``roi`` of each point's object
     roi_features: np.ndarray       # (N, D) D_tgt(P_RoI)
     ref_field: InterpolatedField
+    target_features: KeypointFeatures | None = None   # D_tgt at the target keypoints (reverse cost)
 
     @cached_property
     def roi_centroids(self) -> np.ndarray:
@@ -717,6 +777,15 @@ class MapProblem:
         surface = (SurfaceTerm.of(self.reference, classes, preset.surface_weight, preset.surface_cap)
                    if preset.surface_weight > 0 else None)
         return MapCost(self.ref_field, self.roi_features, surface)
+
+    def reverse(self, preset: Preset) -> "ReverseCost | None":
+        """The cost of maps read backwards, or None (no target features, or switched off)."""
+        if self.target_features is None or preset.reverse_weight == 0:
+            return None
+        field = InterpolatedField(self.target.points, self.target_features, self.ref_field.neighbours,
+                                  self.ref_field.softening)
+        return ReverseCost(field, self.reference, self.ref_field.features, self.roi_points,
+                           self.roi_classes, preset.surface_weight, preset.surface_cap)
 
     def context(self, preset: Preset) -> ContextTerm:
         term = ContextTerm.around(self.target, self.roi, self.reference, preset.context_radius,
@@ -1047,9 +1116,10 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     delta = (optimise_displacements(base, weight, cost_fn, preset, check, offsets)
              if preset.local_steps > 0 else offsets)
     maps = _final_maps(problem, cost_fn, cands, delta, weight, matches, preset)
+    rank = ranked_costs(maps, matches, problem.reverse(preset), preset.reverse_weight)
     local = time.perf_counter() - start
-    chosen = (distinct_places(maps, top_k, preset.rho_valid) if places
-              else distinct_valid(maps, top_k, preset, problem.roi_classes))
+    chosen = (distinct_places(maps, top_k, preset.rho_valid, rank) if places
+              else distinct_valid(maps, top_k, preset, problem.roi_classes, rank))
     return EstimatedMaps(chosen, PhaseTimes(affine, refine, local))
 
 
@@ -1147,19 +1217,23 @@ def _final_maps(problem: MapProblem, cost_fn: MapCost, cands: Candidates, delta:
     return out
 
 
-def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes: np.ndarray
-                   ) -> list[SceneMap]:
+def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes: np.ndarray,
+                   rank: np.ndarray | None = None) -> list[SceneMap]:
     """The top-K maps below rho_valid whose mapped RoI points differ from every better one.
 
-    Better is ``selection.preferred_order``: full matches first, then cost,
-    near ties between interchangeable maps by orientation. ``roi_classes``
-    (N,) is the class of each RoI point.
+    Better is ``selection.preferred_order``: full matches first, then ``rank``
+    (default: the cost; ``ranked_costs`` adds the reverse cost), near ties
+    between interchangeable maps by orientation. Validity is the cost's alone,
+    the threshold's calibration. ``roi_classes`` (N,) is the class of each RoI
+    point.
     """
-    valid = [m for m in maps if m.cost < preset.rho_valid]
-    if not valid:
+    rank = np.array([m.cost for m in maps]) if rank is None else np.asarray(rank)
+    keep = [i for i, m in enumerate(maps) if m.cost < preset.rho_valid]
+    if not keep:
         return []
+    valid = [maps[i] for i in keep]
     order = preferred_order(np.array([matched_count(m) for m in valid]),
-                            np.array([m.cost for m in valid]), np.stack([m.A for m in valid]),
+                            rank[keep], np.stack([m.A for m in valid]),
                             np.stack([m.roi_points @ m.A.T + m.b for m in valid]), roi_classes,
                             preset.tie_tolerance)
     chosen: list[SceneMap] = []

@@ -65,17 +65,23 @@ def choose_places(claims: Sequence[frozenset[Hashable]], order: Sequence[int], p
     return chosen
 
 
-def distinct_places(maps: Sequence[SceneMap], top_k: int, rho_valid: float) -> list[SceneMap]:
-    """Up to ``top_k`` maps below ``rho_valid``, ascending cost, no reference object claimed twice.
+def distinct_places(maps: Sequence[SceneMap], top_k: int, rho_valid: float,
+                    rank: Sequence[float] | None = None) -> list[SceneMap]:
+    """Up to ``top_k`` maps below ``rho_valid``, best first, no reference object claimed twice.
 
-    Greedy by cost: a map is kept when its claims are disjoint from those of
-    every cheaper kept map, so each place is represented by its best map.
+    Greedy by ``rank`` (default: the cost): a map is kept when its claims are
+    disjoint from those of every better kept map, so each place is
+    represented by its best map. Validity is the cost's alone.
     """
+    rank = [m.cost for m in maps] if rank is None else list(rank)
     chosen: list[SceneMap] = []
     taken: set[str] = set()
-    for m in sorted(maps, key=lambda m: m.cost):
-        if m.cost >= rho_valid or len(chosen) == top_k:
+    for i in sorted(range(len(maps)), key=lambda i: rank[i]):
+        m = maps[i]
+        if len(chosen) == top_k:
             break
+        if m.cost >= rho_valid:
+            continue
         claim = claimed_objects(m)
         if claim and not claim & taken:
             chosen.append(m)

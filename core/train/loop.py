@@ -5,10 +5,11 @@ Each step draws scene triplets (S, S+, S-) from the training rooms
 same locations in S-. The InfoNCE loss with temperature tau (Eq. 2)
     L = -log exp(D(q;S).D(q+;S+)/tau) / sum_{S~ in {S+, S-}} exp(D(q;S).D(q+;S~)/tau)
 pulls the field to agree on positive pairs and disagree on the perturbed
-negatives; ``--context-negatives`` adds the context triplets of ``triplets.py``
-and ``--init`` fine-tunes a field from its weight file. Adam (lr 1e-4), a fixed seed, checkpoints with resume, validation on
-held-out rooms, and export of the weights to the plain array format of
-``field.py``. Multi-process training through torch.distributed (DDP, gloo on
+negatives; ``--context-negatives`` adds the context triplets of ``triplets.py``,
+``--hard-negatives`` its hard ones (rearranged or mirrored) and ``--init``
+fine-tunes a field from its weight file. Adam (lr 1e-4), a fixed seed,
+checkpoints with resume, validation on held-out rooms, and export of the
+weights to the plain array format of ``field.py``. Multi-process training through torch.distributed (DDP, gloo on
 CPU): ``torchrun --nproc_per_node 2 -m core.train ...``. Imports torch.
 """
 from __future__ import annotations
@@ -65,6 +66,7 @@ class TrainConfig:
     context_negatives: float = 0.0    # share of context triplets (triplets.py); 0 = the paper's only
     positive_translation: float = 0.0  # metres of pose noise on S+ objects (triplets.py); 0 = paper
     positive_yaw: float = 0.0         # degrees of yaw noise on S+ objects; 0 = paper
+    hard_negatives: float = 0.0       # share of hard triplets (rearranged or mirrored, triplets.py)
     init: str = ""                    # field file the run starts from (fine-tuning); "" = seeded init
     dropout: float = 0.0             # reference code 0.1; off: abundant synthetic data, and 30 % faster on CPU
     seed: int = 0
@@ -157,7 +159,8 @@ def _triplets(rooms: list[Scene], shapes: ShapeLibrary, count: int, rng: np.rand
     """``count`` triplets; without ``cfg`` the paper's (validation), else with its options."""
     options = {} if cfg is None else dict(context_share=cfg.context_negatives,
                                           positive_translation=cfg.positive_translation,
-                                          positive_yaw=np.radians(cfg.positive_yaw))
+                                          positive_yaw=np.radians(cfg.positive_yaw),
+                                          hard_share=cfg.hard_negatives)
     return [make_triplet(rooms[int(rng.integers(len(rooms)))], shapes, rng, **options)
             for _ in range(count)]
 
@@ -287,6 +290,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="metres of planar pose noise on every S+ object (0: the paper's S+)")
     parser.add_argument("--positive-yaw", type=float, default=TrainConfig.positive_yaw,
                         help="degrees of yaw noise on every S+ object (0: the paper's S+)")
+    parser.add_argument("--hard-negatives", type=float, default=TrainConfig.hard_negatives,
+                        help="share of triplets whose negative is hard: slightly rearranged or the "
+                             "mirror image about the queried object (0: off)")
     parser.add_argument("--init", default="",
                         help="start from this field .npz (fine-tuning) instead of a seeded network; "
                              "--network may then only add to it (e.g. {\"pair_hidden\": 16})")
@@ -306,7 +312,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     for flag, value in (("--positive-translation", args.positive_translation),
                         ("--positive-yaw", args.positive_yaw),
-                        ("--context-negatives", args.context_negatives)):
+                        ("--context-negatives", args.context_negatives),
+                        ("--hard-negatives", args.hard_negatives)):
         if value < 0:
             parser.error(f"{flag} must not be negative, got {value}")
     if args.device == "cuda" and not torch.cuda.is_available():
@@ -326,7 +333,7 @@ def main(argv: list[str] | None = None) -> None:
                       scene_negatives=args.scene_negatives,
                       context_negatives=args.context_negatives, init=args.init,
                       positive_translation=args.positive_translation,
-                      positive_yaw=args.positive_yaw,
+                      positive_yaw=args.positive_yaw, hard_negatives=args.hard_negatives,
                       validate_every=args.validate_every, checkpoint_every=args.checkpoint_every,
                       val_triplets=args.val_triplets)
     sizes = None

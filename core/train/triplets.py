@@ -21,6 +21,18 @@
   noise, its query counterparts with it, so that S+ is "the same place,
   re-furnished and slightly rearranged" and the field learns to tolerate a
   chair pulled back or a nightstand turned (the hard set's *deform* pairs).
+- Hard negatives (beyond the paper; a share ``hard_share`` of the triplets,
+  issue 15): negatives that the paper's random network already tells apart
+  only at chance level. Half of them are *rearranged*: every object moved by
+  a small pose noise (``HARD_TRANSLATION``, ``HARD_YAW``), so that S+ (other
+  shapes, same poses) must be nearer than S- (same shapes, slightly other
+  poses), which asks the field for the arrangement rather than the shapes.
+  The other half are *mirrored* (``mirror_about``): the scene reflected in the
+  vertical plane through a focus object's box centre across its x axis, the
+  queries on that object. The field is invariant to mirroring a whole scene,
+  so D_S-(q) is D_S at q's mirror image: the other side of the same object,
+  which only its (asymmetric) surroundings tell apart; it is the wrong mirror
+  image of a group.
 - Query points, per object (supp. A.1): points of a grid in the object's box
   and an equal share of points near its surface. Each is paired with a point
   of S+; the negative query lies at the same place as the positive one (§3.2.1,
@@ -63,6 +75,8 @@ YAW_NOISE = np.pi / 2       # radians: U(-90, 90) degrees
 MATCH_POINTS = 64           # surface samples per object in the Hungarian matching
 CONTEXT_REMOVE = 0.5        # context negative: probability that a surrounding object is removed
 CONTEXT_RADIUS = 0.75       # metres: a focus object needs a neighbour this close (the field's r)
+HARD_TRANSLATION = 0.15     # metres: U(-0.15, 0.15) per planar axis, a rearranged hard negative
+HARD_YAW = np.radians(20.0)  # radians: U(-20, 20) degrees
 
 
 @dataclass
@@ -148,6 +162,27 @@ def jitter_positive(positive: Scene, matrices: np.ndarray, owners: np.ndarray,
     return moved, np.einsum("qij,qj->qi", t[:, :3, :3], queries_pos) + t[:, :3, 3]
 
 
+def mirror_about(scene: Scene, matrices: np.ndarray, focus: int) -> Scene:
+    """The scene reflected in the vertical plane through object ``focus``'s box centre
+    whose normal is that box's horizontal x axis (box frames become improper)."""
+    normal = np.array([*matrices[focus, :2, 0], 0.0])
+    normal /= max(float(np.linalg.norm(normal)), 1e-12)
+    reflection = np.eye(3) - 2.0 * np.outer(normal, normal)
+    centre = matrices[focus, :3, 3]
+
+    def reflect(points: np.ndarray) -> np.ndarray:
+        return centre + (points - centre) @ reflection.T
+
+    objects = []
+    for obj, matrix in zip(scene.objects, matrices):
+        frame = np.eye(4)
+        frame[:3, :3] = reflection @ matrix[:3, :3]
+        frame[:3, 3] = reflect(matrix[:3, 3])
+        objects.append(SceneObject(obj.id, obj.label, reflect(obj.points), frame))
+    corners = None if scene.corners is None else reflect(np.asarray(scene.corners))
+    return Scene(tuple(objects), corners, scene.name)
+
+
 def context_focus(scene: Scene, rng: np.random.Generator, radius: float = CONTEXT_RADIUS) -> int | None:
     """A random object with another object within ``radius`` of its points (None: no such object)."""
     centres = np.array([o.points.mean(axis=0) for o in scene.objects])
@@ -194,23 +229,32 @@ def make_triplet(scene: Scene, shapes: ShapeLibrary, rng: np.random.Generator,
                  near_surface: float = NEAR_SURFACE, translation: float = TRANSLATION_NOISE,
                  yaw: float = YAW_NOISE, k: int = ASPECT_NEIGHBOURS,
                  match_points: int = MATCH_POINTS, context_share: float = 0.0,
-                 positive_translation: float = 0.0, positive_yaw: float = 0.0) -> Triplet:
+                 positive_translation: float = 0.0, positive_yaw: float = 0.0,
+                 hard_share: float = 0.0) -> Triplet:
     """One training triplet of ``scene`` with ``n_queries`` paired query points.
 
-    With probability ``context_share`` it is a context triplet; with a positive
-    jitter S+ is also slightly rearranged (module docstring).
+    With probability ``context_share`` it is a context triplet, else with
+    probability ``hard_share`` a hard one (rearranged or mirrored, evenly);
+    with a positive jitter S+ is also slightly rearranged (module docstring).
     """
     if not scene.objects:
         raise ValueError(f"scene '{scene.name}' has no objects to build a triplet from")
     matrices = _matrices(scene)
     positive, positive_canonical = swap_shapes(scene, matrices, shapes, rng, k)
     focus = context_focus(scene, rng) if rng.random() < context_share else None
-    if focus is None:
-        negative = perturb_poses(scene, matrices, rng, translation, yaw)
-        owners = rng.integers(len(scene.objects), size=n_queries)
-    else:
-        negative = perturb_context(scene, matrices, focus, rng, translation=translation, yaw=yaw)
+    # the stream of the paper's and context triplets is unchanged without hard ones
+    hard = hard_share > 0 and focus is None and rng.random() < hard_share
+    mirrored = hard and rng.random() < 0.5
+    if mirrored:
+        focus = context_focus(scene, rng)
+    if focus is not None:
+        negative = (mirror_about(scene, matrices, focus) if mirrored
+                    else perturb_context(scene, matrices, focus, rng, translation=translation, yaw=yaw))
         owners = np.full(n_queries, focus)
+    else:
+        negative = perturb_poses(scene, matrices, rng, *((HARD_TRANSLATION, HARD_YAW) if hard
+                                                         else (translation, yaw)))
+        owners = rng.integers(len(scene.objects), size=n_queries)
     n_surface = int(round(n_queries * surface_share))
     grid_points = _grid_queries(matrices, owners[n_surface:], rng, grid)
     surface, surface_pos = _surface_queries(scene, matrices, positive_canonical, owners[:n_surface], rng,
