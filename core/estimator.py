@@ -72,11 +72,9 @@ class Estimate:
 def roi_keypoints(kp: KeypointScene, roi: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """The indices of P_RoI among the keypoints and, per point, the position of its object
     within ``roi``."""
-    index, owner = [], []
-    for k, i in enumerate(roi):
-        index.append(np.arange(kp.object_starts[i], kp.object_starts[i + 1]))
-        owner.append(np.full(len(index[-1]), k, dtype=np.int64))
-    return np.concatenate(index), np.concatenate(owner)
+    starts = kp.object_starts
+    counts = [starts[i + 1] - starts[i] for i in roi]
+    return kp.rows_of(roi), np.repeat(np.arange(len(roi), dtype=np.int64), counts)
 
 
 class Estimator:

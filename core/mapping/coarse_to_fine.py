@@ -711,21 +711,17 @@ class ReverseCost:
     field: InterpolatedField        # D_tgt, interpolated over the target keypoints
     reference: KeypointScene
     reference_features: KeypointFeatures
-    roi_points: np.ndarray          # (N, 3) P_RoI: the surfaces the keypoints should land on
-    roi_classes: np.ndarray         # (N,)
-    surface_weight: float
-    surface_cap: float
+    surface: SurfaceTerm | None     # onto P_RoI, the surfaces the keypoints should land on
 
     def of_map(self, A: np.ndarray, b: np.ndarray, matched: list[int]) -> float:
         """Mean reverse cost of the map (A, b) over the keypoints of the ``matched``
         reference objects (0 when it matched none)."""
         if not matched:
             return 0.0
-        index = np.concatenate([np.flatnonzero(self.reference.owner == j) for j in matched])
+        index = self.reference.rows_of(matched)
         back = (self.reference.points[index] - b) @ np.linalg.inv(A).T
-        classes = self.reference.classes[index]
-        surface = (SurfaceTerm.over(self.roi_points, self.roi_classes, classes, self.surface_weight,
-                                    self.surface_cap) if self.surface_weight > 0 else None)
+        surface = (None if self.surface is None
+                   else replace(self.surface, classes=self.reference.classes[index]))
         cost = MapCost(self.field, self.reference_features.take(index), surface)
         per_point, _ = cost.per_point(back[None], with_gradient=False)
         return float(per_point.mean())
@@ -784,8 +780,10 @@ class MapProblem:
             return None
         field = InterpolatedField(self.target.points, self.target_features, self.ref_field.neighbours,
                                   self.ref_field.softening)
-        return ReverseCost(field, self.reference, self.ref_field.features, self.roi_points,
-                           self.roi_classes, preset.surface_weight, preset.surface_cap)
+        surface = (SurfaceTerm.over(self.roi_points, self.roi_classes, self.roi_classes,
+                                    preset.surface_weight, preset.surface_cap)
+                   if preset.surface_weight > 0 else None)
+        return ReverseCost(field, self.reference, self.ref_field.features, surface)
 
     def context(self, preset: Preset) -> ContextTerm:
         term = ContextTerm.around(self.target, self.roi, self.reference, preset.context_radius,

@@ -11,6 +11,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -88,6 +89,12 @@ class KeypointScene:
         for i, label in enumerate(self.labels):
             out.setdefault(label, []).append(i)
         return {label: np.array(index, dtype=np.int64) for label, index in out.items()}
+
+    def rows_of(self, objects: Sequence[int]) -> np.ndarray:
+        """The indices of the keypoints of ``objects``, object after object."""
+        starts = self.object_starts
+        return np.concatenate([np.arange(starts[i], starts[i + 1]) for i in objects]
+                              or [np.zeros(0, dtype=np.int64)])
 
     def points_of(self, index: int) -> np.ndarray:
         start, end = self.object_starts[index], self.object_starts[index + 1]
