@@ -63,7 +63,7 @@ from ..data.shapes import (
     box_size,
     to_canonical,
 )
-from ..geometry.rigid import rotation_z, transform_points
+from ..geometry.rigid import homogeneous, reflection, rotation_z, transform_points
 from ..scene.scene import Scene, SceneObject
 
 QUERIES = 256               # query points per triplet
@@ -165,22 +165,13 @@ def jitter_positive(positive: Scene, matrices: np.ndarray, owners: np.ndarray,
 def mirror_about(scene: Scene, matrices: np.ndarray, focus: int) -> Scene:
     """The scene reflected in the vertical plane through object ``focus``'s box centre
     whose normal is that box's horizontal x axis (box frames become improper)."""
-    normal = np.array([*matrices[focus, :2, 0], 0.0])
-    normal /= max(float(np.linalg.norm(normal)), 1e-12)
-    reflection = np.eye(3) - 2.0 * np.outer(normal, normal)
+    mirror = reflection(np.array([*matrices[focus, :2, 0], 0.0]))
     centre = matrices[focus, :3, 3]
-
-    def reflect(points: np.ndarray) -> np.ndarray:
-        return centre + (points - centre) @ reflection.T
-
-    objects = []
-    for obj, matrix in zip(scene.objects, matrices):
-        frame = np.eye(4)
-        frame[:3, :3] = reflection @ matrix[:3, :3]
-        frame[:3, 3] = reflect(matrix[:3, 3])
-        objects.append(SceneObject(obj.id, obj.label, reflect(obj.points), frame))
-    corners = None if scene.corners is None else reflect(np.asarray(scene.corners))
-    return Scene(tuple(objects), corners, scene.name)
+    motion = homogeneous(mirror, centre - mirror @ centre)
+    objects = tuple(SceneObject(obj.id, obj.label, transform_points(obj.points, motion), motion @ matrix)
+                    for obj, matrix in zip(scene.objects, matrices))
+    corners = None if scene.corners is None else transform_points(scene.corners, motion)
+    return Scene(objects, corners, scene.name)
 
 
 def context_focus(scene: Scene, rng: np.random.Generator, radius: float = CONTEXT_RADIUS) -> int | None:
