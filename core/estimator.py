@@ -197,8 +197,8 @@ class Estimator:
         estimated = EstimatedMaps([], PhaseTimes())
         shared = {kt.labels[i] for i in roi} & set(kr.labels)
         if shared:
-            ref_field = InterpolatedField(kr.points, reference_features, self.preset.idw_neighbours,
-                                          self.preset.idw_softening)
+            ref_field = InterpolatedField.over(kr, reference_features, self.preset.idw_neighbours,
+                                               self.preset.idw_softening)
             report(0.3, "affine maps")
             problem = MapProblem(kt, kr, roi, kt.points[roi_index], roi_owner, roi_features, ref_field,
                                  target_features)

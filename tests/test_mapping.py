@@ -272,6 +272,20 @@ def test_interpolated_field_gradient_matches_finite_differences():
         np.testing.assert_allclose(grad[:, axis], (up - down) / (2 * h), rtol=5e-3, atol=1e-4)
 
 
+def test_interpolated_field_over_a_keypoint_scene_reuses_its_tree():
+    """The estimator interpolates over the scene's own cached search tree (built once per
+    scene's keypoints, not once per estimate); the values are those of a fresh tree."""
+    target, _ = bench_fixture(10)
+    kp, _ = build_keypoint_scene(target, 20)
+    rng = np.random.default_rng(5)
+    feats = KeypointFeatures.complete(rng.normal(size=(len(kp.points), 8)))
+    shared = InterpolatedField.over(kp, feats, 5, 0.05)
+    assert shared.tree is kp.tree
+    assert InterpolatedField.over(kp, feats, 5, 0.05).tree is shared.tree
+    y = kp.points[rng.choice(len(kp.points), 40)] + rng.normal(0, 0.05, (40, 3))
+    np.testing.assert_array_equal(shared.value(y), InterpolatedField(kp.points, feats).value(y))
+
+
 def test_best_iterate_keeps_the_lowest_cost_parameters_per_candidate():
     yaw, shift = np.zeros(3), np.zeros((3, 2))
     best = BestIterate.start(yaw, shift)
@@ -641,8 +655,8 @@ def _problem(estimator: Estimator, target: Scene, reference: Scene, roi_ids: lis
     kr, _ = estimator.keypoint_scene(reference)
     roi = [kt.index_of(i) for i in roi_ids]
     index, owner = roi_keypoints(kt, roi)
-    field = InterpolatedField(kr.points, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
-                              estimator.preset.idw_softening)
+    field = InterpolatedField.over(kr, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
+                                   estimator.preset.idw_softening)
     features = estimator.keypoint_features(kt)
     return MapProblem(kt, kr, roi, kt.points[index], owner, features.take(index), field, features)
 

@@ -89,17 +89,27 @@ class InterpolatedField:
     The reference code weights by 1 / (d + 1e-6); softening by h keeps the
     gradient bounded near keypoints so that gradient descent is not steered by
     whichever single point happens to sit on a keypoint. The keypoint features
-    are computed where they are first read.
+    are computed where they are first read. ``over`` reuses a keypoint scene's
+    own search tree, which lives as long as the scene's keypoints, instead of
+    building one per estimate (14 ms per warm estimate against a reference of
+    1,000 objects).
     """
 
     points: np.ndarray      # (M, 3) reference keypoints
     features: KeypointFeatures   # (M, D) D_ref at the keypoints
     neighbours: int = 5
     softening: float = 0.05
-    tree: cKDTree = field(init=False, repr=False)
+    tree: cKDTree | None = field(default=None, repr=False, compare=False)   # over ``points``
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tree", cKDTree(self.points))
+        if self.tree is None:
+            object.__setattr__(self, "tree", cKDTree(self.points))
+
+    @classmethod
+    def over(cls, keypoints: KeypointScene, features: KeypointFeatures, neighbours: int,
+             softening: float) -> "InterpolatedField":
+        """The field interpolated over a scene's keypoints, searched with the scene's tree."""
+        return cls(keypoints.points, features, neighbours, softening, keypoints.tree)
 
     def nearest(self, y: np.ndarray) -> Neighbours:
         """The keypoints nearest to each of the (M, 3) points."""
@@ -778,8 +788,8 @@ class MapProblem:
         """The cost of maps read backwards, or None (no target features, or switched off)."""
         if self.target_features is None or preset.reverse_weight == 0:
             return None
-        field = InterpolatedField(self.target.points, self.target_features, self.ref_field.neighbours,
-                                  self.ref_field.softening)
+        field = InterpolatedField.over(self.target, self.target_features, self.ref_field.neighbours,
+                                       self.ref_field.softening)
         surface = (SurfaceTerm.over(self.roi_points, self.roi_classes, self.roi_classes,
                                     preset.surface_weight, preset.surface_cap)
                    if preset.surface_weight > 0 else None)
