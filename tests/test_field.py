@@ -14,7 +14,7 @@ from core.field.descriptor import (
     parameter_shapes,
     save_field,
 )
-from core.field.forward import FusedWeights, forward
+from core.field.forward import FusedWeights, forward, softmax_over_keys
 from core.preset import load_preset
 from core.scene.keypoints import build_keypoint_scene
 from core.scene.labels import NUM_CLASSES
@@ -191,3 +191,38 @@ def test_buckets_threads_and_lonely_queries_agree_with_torch(pair, layers):
     assert not nb.mask.all()
     padded = forward(FusedWeights.of(w), nb)
     assert np.abs(padded - torch_field.numpy_interface(w)(nb)).max() < 1e-5
+
+
+def test_softmax_over_keys_survives_a_column_far_below_its_slab():
+    """One shift per (head, query) slab; a column whose exponentials would all underflow
+    under it (here 500 below) is shifted by its own maximum, so every column is a softmax."""
+    rng = np.random.default_rng(0)
+    scores = rng.standard_normal((2, 3, 5, 4)).astype(np.float32)
+    scores[1, 2, :, 1] -= 500.0
+    weights, total = softmax_over_keys(scores.copy())
+    expected = np.exp(scores - scores.max(axis=2, keepdims=True))
+    expected /= expected.sum(axis=2, keepdims=True)
+    np.testing.assert_allclose(weights / total[:, :, None, :], expected, atol=1e-6)
+    assert np.all(np.isfinite(total)) and np.all(total > 0)
+
+
+def test_describe_keeps_its_threads_across_calls(pair):
+    """The bucket threads start once per field and serve every later call, with the same
+    features as one thread."""
+    import threading
+
+    def field_threads() -> set[int]:
+        return {t.ident for t in threading.enumerate() if t.name.startswith("descriptor-field")}
+
+    w = load_field(load_preset(None).field_path)
+    kp, _ = build_keypoint_scene(pair[0])
+    before = field_threads()
+    field = DescriptorField(w, bucket_tokens=64, threads=2)
+    first = field.describe(kp, kp.points[::2])
+    started = field_threads() - before
+    again = field.describe(kp, kp.points[::2])
+    assert (1 <= len(started) <= 2) if field.workers > 1 else not started   # one BLAS thread needed
+    assert field_threads() - before == started
+    assert np.array_equal(first, again)
+    np.testing.assert_allclose(DescriptorField(w, threads=1).describe(kp, kp.points[::2]), first,
+                               atol=1e-6)

@@ -259,6 +259,13 @@ class DescriptorField:
     where the BLAS cannot be kept to one thread (no threadpoolctl) the buckets
     run one at a time, as two levels of threads were twice as slow as one. The
     results do not depend on the number of threads.
+
+    The threads are the field's own, started on the first ``describe`` and
+    kept for the next ones (idle between them), and the largest buckets go
+    first, so that the last one to finish is a small one: an estimate's few
+    calls of 100-1,000 queries (the region, a pruned reference) ran at 22
+    GFLOP/s with a pool started per call in submission order, against 28-42
+    with both (``python -m core.bench``'s fixture, 2 cores).
     """
 
     weights: FieldWeights
@@ -301,18 +308,20 @@ class DescriptorField:
             return 1
         return self.threads or min(thread_budget(), BUCKET_THREADS)
 
+    @cached_property
+    def _pool(self) -> ThreadPoolExecutor:
+        return ThreadPoolExecutor(self.workers, thread_name_prefix="descriptor-field")
+
     def describe(self, kp: "KeypointScene", queries: np.ndarray) -> np.ndarray:
         """D(q; S, r) for (Q, 3) queries, (Q, out_dim) float32."""
         cfg = self.weights.config
         q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
         nb = gather_neighbourhoods(kp.context(cfg.context_points), q, cfg.radius, cfg.max_tokens)
-        pieces = nb.buckets(self.bucket_tokens)
+        pieces = sorted(nb.buckets(self.bucket_tokens), key=lambda piece: -piece[1].distance.size)
         out = np.empty((len(q), cfg.out_dim), dtype=np.float32)
-        workers = min(self.workers, len(pieces))
         with nullcontext() if self.backend == "torch" else SINGLE_THREADED_BLAS:
-            if workers > 1:
-                with ThreadPoolExecutor(workers) as pool:
-                    values = list(pool.map(self._forward, [bucket for _, bucket in pieces]))
+            if self.workers > 1 and len(pieces) > 1:
+                values = list(self._pool.map(self._forward, [bucket for _, bucket in pieces]))
             else:
                 values = [self._forward(bucket) for _, bucket in pieces]
         for (index, _), v in zip(pieces, values):

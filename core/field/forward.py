@@ -39,8 +39,8 @@ class FusedWeights:
 
     weights: "FieldWeights"
     qkv0_hidden: np.ndarray    # (dist_hidden, 3w): first layer's projection of the distance MLP's hidden layer
-    qkv0_bias: np.ndarray      # (3w,)
-    qkv0_class: np.ndarray     # (classes, 3w): first layer's projection of each semantic embedding
+    qkv0_class: np.ndarray     # (classes, 3w): first layer's projection of each semantic
+                               # embedding, plus the layer's and the distance MLP's biases
     qkv0_cls: np.ndarray       # (3w,): first layer's projection of the [CLS] token
     qkv_w: tuple[np.ndarray, ...]   # per middle layer (1 .. L-2): its (3w, w) projection, query rows scaled
     qkv_b: tuple[np.ndarray, ...]   # ... and its (3w,) bias
@@ -71,8 +71,8 @@ class FusedWeights:
 
         return cls(weights,
                    qkv0_hidden=f32((in_w[:, :dd] @ a["dist.w2"]).T),
-                   qkv0_bias=f32(in_w[:, :dd] @ a["dist.b2"] + in_b),
-                   qkv0_class=f32(a["sem.table"] @ in_w[:, dd:].T),
+                   qkv0_class=f32(a["sem.table"] @ in_w[:, dd:].T + in_w[:, :dd] @ a["dist.b2"]
+                                  + in_b),
                    qkv0_cls=f32(in_w @ a["cls"] + in_b),
                    qkv_w=tuple(f32(wi) for wi, _ in middle), qkv_b=tuple(f32(bi) for _, bi in middle),
                    last_q=f32(last_w[:w].T), last_q_bias=f32(last_b[:w]),
@@ -123,18 +123,25 @@ def pair_bias(fused: FusedWeights, nb: "Neighbourhoods", layers: int) -> np.ndar
     return out.reshape(rows, n, k, k)
 
 
-def _softmax_over_keys(scores: np.ndarray) -> np.ndarray:
-    """Exponentiate (heads, Q, keys, tokens) scores in place (max-shifted); returns the sums."""
-    keys = scores.shape[2]
-    top = scores[:, :, 0].copy()
-    for j in range(1, keys):
-        np.maximum(top, scores[:, :, j], out=top)
-    scores -= top[:, :, None]
-    np.exp(scores, out=scores)
-    total = scores[:, :, 0].copy()
-    for j in range(1, keys):
-        total += scores[:, :, j]
-    return total
+def softmax_over_keys(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exponentials of (heads, Q, keys, tokens) scores, shifted, and their sums over keys.
+
+    The shift is each (head, query) slab's maximum, one reduction instead of one
+    per token's column: softmax is exact under any shift of a column, and a
+    column whose scores all lie beyond float32's exponent range below the slab's
+    maximum (its sum underflows) is shifted by its own maximum instead.
+    """
+    weights = scores - scores.max(axis=(2, 3), keepdims=True)
+    np.exp(weights, out=weights)
+    total = weights.sum(axis=2)
+    low = total < np.float32(1e-30)
+    if np.any(low):
+        h, q, t = np.nonzero(low)
+        column = scores[h, q, :, t]                                    # (n, keys)
+        column = np.exp(column - column.max(axis=1, keepdims=True))
+        weights[h, q, :, t] = column
+        total[h, q, t] = column.sum(axis=1)
+    return weights, total
 
 
 def _feed_forward(a: dict[str, np.ndarray], p: str, eps: float, attended: np.ndarray,
@@ -156,7 +163,6 @@ def _first_qkv(fused: FusedWeights, hidden: np.ndarray, classes: np.ndarray) -> 
     qkv = np.empty((n, k + 1, fused.qkv0_cls.shape[0]), dtype=np.float32)
     qkv[:, 0] = fused.qkv0_cls
     tok = hidden @ fused.qkv0_hidden
-    tok += fused.qkv0_bias
     tok += fused.qkv0_class[classes.reshape(-1)]
     qkv[:, 1:] = tok.reshape(n, k, qkv.shape[2])
     return qkv
@@ -215,9 +221,9 @@ def forward(fused: FusedWeights, nb: "Neighbourhoods") -> np.ndarray:
             scores[:, :, 1:, 1:] += bias[i * heads:(i + 1) * heads]
         if key_bias is not None:
             scores[:, :, 1:] += key_bias[None, :, :, None]
-        total = _softmax_over_keys(scores)
+        scores, total = softmax_over_keys(scores)
         attended = np.matmul(scores.transpose(0, 1, 3, 2), qkv[:, :, 2].transpose(2, 0, 1, 3))
-        attended /= total[..., None]
+        attended *= np.reciprocal(total, out=total)[..., None]
         attended = np.ascontiguousarray(attended.transpose(1, 2, 0, 3)).reshape(n * t, w)
         x = _feed_forward(a, p, cfg.ln_eps, attended, x)
     cls = _last_layer(fused, x.reshape(n, t, w), key_bias)
