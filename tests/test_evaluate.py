@@ -40,6 +40,7 @@ def test_writes_table_json_and_figures(results):
     for m in methods:
         assert f"| {m.name} |" in md
     assert "PCP 0.25" in md and "Chamfer acc. 0.15" in md and "Sym. PCP 0.25" in md
+    assert "Lenient Bi-PCP 0.25" in md
     # the yardstick closes the PCP tables (paper, hard, by variation, both symmetric ones),
     # never in bold: it is not a method
     yard = [line for line in md.splitlines() if line.startswith(f"| {REFERENCE_NAME} |")]
@@ -65,6 +66,10 @@ def test_json_holds_tables_and_pair_records(results):
     assert 0.0 < data["reference"]["hard"]["pcp"]["0.25"] <= 1.0
     # group-level pairs have no point ground truth: PCP is not defined there
     assert all(v is None for r in data["tables"]["group"] for v in r["pcp"].values())
+    # a lenient round trip counts everything a strict one does, and more
+    for rec in data["pairs"]:
+        if rec["bi_pcp"] is not None:
+            assert all(rec["bi_pcp_lenient"][a] >= rec["bi_pcp"][a] for a in ("0.25", "0.5"))
     # the unmappable pairs are scored by status alone
     for rec in data["pairs"]:
         if not rec["mappable"]:

@@ -20,7 +20,9 @@ from core.evaluate.pairs import (
     finish_reference,
     most_similar_room,
     perturb_context,
+    identical_instances,
     pseudo_ground_truth,
+    round_trip_alternatives,
     select_group,
     support_of,
     transformed,
@@ -141,6 +143,30 @@ def test_pseudo_ground_truth_of_a_moved_copy_is_the_motion():
     assert np.allclose(gt[0], expected)
     # the other alternatives are the box's symmetric images: a table turned by 180 degrees
     assert not np.allclose(gt[1], expected)
+
+
+def test_round_trips_may_land_on_an_identical_instance_and_nowhere_else():
+    """A dining set's chairs are one asset: the lenient Bi-PCP counts a round trip onto
+    the same place of another of them, never onto a chair of another size."""
+    from core.evaluate.metrics import bijectivity_pcp, symmetric_pcp
+    chair = put("c1", "chair", (0.5, 0.5, 0.9), (1.0, 1.0), yaw=0.2, seed=7)
+    G = planar_motion(2.5, np.array([2.0, 0.5, 0.0]))
+    twin = transformed(chair, G, "Chair.002")
+    other = put("c3", "chair", (0.6, 0.45, 1.0), (4.0, 1.0), seed=7)
+    table = put("t", "table", (1.2, 0.8, 0.75), (2.0, 2.0), seed=1)
+    room = Scene((chair, table, twin, other))
+    assert [o.id for o in identical_instances(room, "c1")] == ["c1", "Chair.002"]
+    points, owner = chair.points[:60], np.zeros(60, dtype=int)
+    alternatives = round_trip_alternatives(room, ("c1",), points, owner)
+    assert np.array_equal(alternatives[0], points)
+    on_twin = points @ G[:3, :3].T + G[:3, 3]
+    assert any(np.allclose(a, on_twin) for a in alternatives)
+    members = np.concatenate([chair.points, twin.points])
+    assert all(np.min(np.linalg.norm(members[None] - a[:, None], axis=2), axis=1).max() < 1e-9
+               for a in alternatives)
+    assert bijectivity_pcp(on_twin, points, 0.25) == 0.0
+    assert symmetric_pcp(on_twin, alternatives, owner, 0.25) == 1.0
+    assert symmetric_pcp(other.points[:60], alternatives, owner, 0.25) == 0.0
 
 
 def test_canonical_placement_of_a_moved_copy_is_the_motion_and_nan_without_a_counterpart():

@@ -10,7 +10,10 @@ the best map at the pair's evaluation points and composes the metrics of
   objects that have a counterpart; a missing map scores 0.
 * Bijectivity PCP on mappable pairs: the inverse map is estimated by the same
   method with the scenes swapped, its RoI being the reference objects of the
-  ground-truth group match; missing maps either way score 0.
+  ground-truth group match; missing maps either way score 0. Beside it, the
+  lenient bijectivity PCP counts a round trip onto the same place of an
+  identical instance of the object, under any symmetry of its box
+  (``pairs.round_trip_alternatives``), each object scored against its best one.
 * Chamfer accuracy on every pair (unmappable pairs by status).
 
 Beside the methods, ``placement_reference`` scores a yardstick on the pairs
@@ -77,6 +80,7 @@ class PairScore:
     chamfer_accuracy: dict[float, float]
     matches: dict[str, str | None]
     mapped_points: np.ndarray | None  # F(eval points), for figures
+    bi_pcp_lenient: dict[float, float] | None = None   # round trips onto identical instances too
 
     def to_json(self) -> dict[str, Any]:
         def keyed(d: dict[float, float] | None) -> dict[str, float] | None:
@@ -88,7 +92,7 @@ class PairScore:
                 "cost": None if self.cost is None else round(self.cost, 4),
                 "time_s": round(self.time_s, 4), "reference_objects": self.reference_objects,
                 "pcp": keyed(self.pcp), "pcp_symmetric": keyed(self.pcp_symmetric),
-                "bi_pcp": keyed(self.bi_pcp),
+                "bi_pcp": keyed(self.bi_pcp), "bi_pcp_lenient": keyed(self.bi_pcp_lenient),
                 "chamfer": round(self.chamfer, 4) if finite else None,
                 "label_mismatch": self.chamfer is not None and not finite,
                 "chamfer_accuracy": keyed(self.chamfer_accuracy), "matches": self.matches}
@@ -163,9 +167,11 @@ def score_pair(named: NamedMethod, pair: ScenePair, seed: int = 0,
         else:
             pcp_scores, sym_scores = point_scores(pair, rows, mapped[rows])
 
-    bi_scores = None
+    bi_scores = bi_lenient = None
+    trips = pair.round_trip_alternatives
     if bijectivity and pair.mappable:
         bi_scores = {a: 0.0 for a in PCP_ALPHAS}
+        bi_lenient = None if trips is None else dict(bi_scores)
         if mapped is not None:
             inverse_roi = [pair.matches[pair.roi_ids[k]] for k in with_match]
             inv = named.method.estimate(pair.reference, pair.target, inverse_roi, top_k=1,
@@ -174,6 +180,9 @@ def score_pair(named: NamedMethod, pair: ScenePair, seed: int = 0,
             if round_trip is not None:
                 bi_scores = {a: bijectivity_pcp(round_trip, pair.eval_points[rows], a)
                              for a in PCP_ALPHAS}
+                if trips is not None:
+                    bi_lenient = {a: symmetric_pcp(round_trip, trips[:, rows], pair.eval_owner[rows], a)
+                                  for a in PCP_ALPHAS}
 
     chamfer = None
     if mapped is not None and pair.mappable:
@@ -186,4 +195,4 @@ def score_pair(named: NamedMethod, pair: ScenePair, seed: int = 0,
     cost = float(est.maps[0].cost) if mapped is not None else None
     return PairScore(named.name, pair.name, pair.family, pair.tag, pair.mappable, est.status,
                      cost, elapsed, len(pair.reference.objects), pcp_scores, sym_scores, bi_scores,
-                     chamfer, accuracy, matches, mapped)
+                     chamfer, accuracy, matches, mapped, bi_lenient)

@@ -67,7 +67,8 @@ def symmetric_pcp(mapped: np.ndarray, ground_truth_alternatives: np.ndarray,
     """Symmetry-lenient PCP: each object scored against its best box-symmetric ground truth.
 
     ``ground_truth_alternatives`` is (G, N, 3): alternative pseudo ground truths,
-    one per symmetry of the objects' canonical boxes (the identity first);
+    one per symmetry of the objects' canonical boxes (the identity first), or,
+    for the lenient bijectivity PCP, per identical instance and symmetry;
     ``owner`` (N,) says which object each point belongs to. The choice of
     symmetry is made per object, so the points of one object stay consistent.
     """

@@ -17,6 +17,13 @@ reference object by Hungarian matching in the objects' canonical box frames
 symmetry-lenient PCP the matching is repeated for every symmetry of the box
 (180-degree turn, x / y mirror; quarter turns too for square footprints).
 
+Round trips (the bijectivity PCP) are scored strictly, back onto the point
+itself, and, beside that, leniently (``round_trip_alternatives``): back onto
+the same place of any identical instance of its object in the same room (same
+label and canonical box extents: copies of one asset, such as the chairs of a
+dining set), under any symmetry of the box. A group taken from a room with
+several identical instances of it has that many equally valid inverse maps.
+
 Group-level pairs (like the paper's manually collected pairs): the group is
 transplanted into another room at the pose of that room's object of the seed
 label, with small relative jitter; about one pair in six gets a reference
@@ -106,6 +113,7 @@ class ScenePair:
     eval_points: np.ndarray             # (N, 3) 400 FPS points per RoI object
     eval_owner: np.ndarray              # (N,) index into roi_ids
     ground_truth: np.ndarray | None     # (G, N, 3) per box symmetry, identity first; NaN: none
+    round_trip_alternatives: np.ndarray | None = None   # (G, N, 3), see round_trip_alternatives
 
     @property
     def mappable(self) -> bool:
@@ -438,6 +446,64 @@ def ground_truth_for(target: Scene, roi_ids: Sequence[str], reference: Scene,
     return gt
 
 
+IDENTICAL_TOLERANCE = 0.03   # m, or that fraction of the extent: boxes of one asset
+
+
+def canonical_extent(obj: SceneObject) -> np.ndarray:
+    """The object's extent in its canonical box frame (metres): the two horizontal sizes
+    in ascending order, then the height."""
+    extent = np.ptp(canonical_metric(obj, obj.points, box_size(object_pose(obj))), axis=0)
+    return np.append(np.sort(extent[:2]), extent[2])
+
+
+def identical_instances(scene: Scene, oid: str) -> list[SceneObject]:
+    """The object ``oid`` and every other object of ``scene`` with its label and canonical
+    box extents (within ``IDENTICAL_TOLERANCE``): instances of one asset, ``oid`` first."""
+    source = scene.get(oid)
+    label, extent = normalise_label(source.label), canonical_extent(source)
+    out = [source]
+    for o in scene.objects:
+        if o.id == oid or normalise_label(o.label) != label:
+            continue
+        other = canonical_extent(o)
+        if np.all(np.abs(other - extent) <= np.maximum(IDENTICAL_TOLERANCE,
+                                                         IDENTICAL_TOLERANCE * np.maximum(other, extent))):
+            out.append(o)
+    return out
+
+
+def instance_places(source: SceneObject, points: np.ndarray, instance: SceneObject) -> np.ndarray:
+    """(S, n, 3): per symmetry of ``source``'s box (identity first), the point of
+    ``instance`` nearest to the canonical place of each of ``points`` (on ``source``)."""
+    scale = box_size(object_pose(source))
+    u = canonical_metric(source, points, scale)
+    tree = cKDTree(canonical_metric(instance, instance.points, scale))
+    out = []
+    for g in box_symmetries(np.ptp(u, axis=0)):
+        ug = u.copy()
+        ug[:, :2] = u[:, :2] @ g.T
+        out.append(instance.points[tree.query(ug)[1]])
+    return np.stack(out)
+
+
+def round_trip_alternatives(target: Scene, roi_ids: Sequence[str], eval_points: np.ndarray,
+                            eval_owner: np.ndarray) -> np.ndarray:
+    """(G, N, 3): where the round trip of each evaluation point counts as consistent for
+    the lenient bijectivity PCP: the point itself first, then its place on every identical
+    instance of its object (itself included) under every box symmetry; rows padded with
+    the point itself."""
+    per_object = []
+    for k, oid in enumerate(roi_ids):
+        sel = eval_owner == k
+        places = [instance_places(target.get(oid), eval_points[sel], o)
+                  for o in identical_instances(target, oid)]
+        per_object.append((sel, np.concatenate([eval_points[sel][None], *places])))
+    out = np.repeat(eval_points[None], max((len(a) for _, a in per_object), default=1), axis=0)
+    for sel, alternatives in per_object:
+        out[:len(alternatives), sel] = alternatives
+    return out
+
+
 def canonical_placement(target: Scene, roi_ids: Sequence[str], reference: Scene,
                         matches: dict[str, str | None], eval_points: np.ndarray,
                         eval_owner: np.ndarray) -> np.ndarray:
@@ -718,10 +784,12 @@ def _with_ground_truth(name: str, family: str, tag: str, target: Scene, referenc
                        roi: tuple[str, ...], matches: dict[str, str | None], recipe: PairRecipe,
                        point_truth: bool) -> ScenePair:
     pts, owner = evaluation_points(target, roi, recipe.eval_points)
-    gt = None
-    if point_truth and any(v is not None for v in matches.values()):
-        gt = ground_truth_for(target, roi, reference, matches, pts, owner)
-    return ScenePair(name, family, tag, target, reference, roi, matches, pts, owner, gt)
+    gt = trips = None
+    if any(v is not None for v in matches.values()):
+        trips = round_trip_alternatives(target, roi, pts, owner)
+        if point_truth:
+            gt = ground_truth_for(target, roi, reference, matches, pts, owner)
+    return ScenePair(name, family, tag, target, reference, roi, matches, pts, owner, gt, trips)
 
 
 BUILDERS: dict[str, Callable[..., ScenePair | None]] = {

@@ -4,7 +4,9 @@ Rows are methods; columns PCP@{0.25, 0.5}, bijectivity PCP@{0.25, 0.5},
 Chamfer accuracy@{0.15, 0.20} and the median wall time per pair (one forward
 estimate). Each metric is the mean over the pairs of a set where it is
 defined (PCP needs point ground truth, Bi-PCP a common group); "—" marks a
-metric a set does not have. The symmetry-lenient PCP has a table of its own.
+metric a set does not have. The lenient scores have tables of their own:
+symmetry-lenient PCP, and the bijectivity PCP that also counts a round trip
+onto an identical instance of the object (``pairs.round_trip_alternatives``).
 Under the PCP columns an italic last row gives the yardstick of
 ``harness.placement_reference`` (the canonical placement on the true
 counterpart): it is not a method and takes no part in the bold "best".
@@ -59,6 +61,7 @@ class TableRow:
     pcp: dict[float, float | None]
     pcp_symmetric: dict[float, float | None]
     bi_pcp: dict[float, float | None]
+    bi_pcp_lenient: dict[float, float | None]
     chamfer_accuracy: dict[float, float | None]
     median_time_s: float | None
 
@@ -68,6 +71,7 @@ class TableRow:
 
         return {"method": self.method, "pairs": self.pairs, "pcp": keyed(self.pcp),
                 "pcp_symmetric": keyed(self.pcp_symmetric), "bi_pcp": keyed(self.bi_pcp),
+                "bi_pcp_lenient": keyed(self.bi_pcp_lenient),
                 "chamfer_accuracy": keyed(self.chamfer_accuracy),
                 "median_time_s": None if self.median_time_s is None else round(self.median_time_s, 3)}
 
@@ -92,6 +96,7 @@ def table_rows(scores: Sequence[PairScore], methods: Sequence[str],
         times = [s.time_s for s in mine]
         rows.append(TableRow(name, len(mine), metric("pcp", PCP_ALPHAS),
                              metric("pcp_symmetric", PCP_ALPHAS), metric("bi_pcp", PCP_ALPHAS),
+                             metric("bi_pcp_lenient", PCP_ALPHAS),
                              metric("chamfer_accuracy", CHAMFER_ALPHAS),
                              float(np.median(times)) if times else None))
     return rows
@@ -106,7 +111,8 @@ def reference_row(references: Sequence[ReferenceScore],
     return TableRow(REFERENCE_NAME, len(mine),
                     {a: _mean([r.pcp[a] for r in mine]) for a in PCP_ALPHAS},
                     {a: _mean([r.pcp_symmetric[a] for r in mine]) for a in PCP_ALPHAS},
-                    {a: None for a in PCP_ALPHAS}, {a: None for a in CHAMFER_ALPHAS}, None)
+                    {a: None for a in PCP_ALPHAS}, {a: None for a in PCP_ALPHAS},
+                    {a: None for a in CHAMFER_ALPHAS}, None)
 
 
 def _cell(v: float | None, best: bool = False) -> str:
@@ -122,15 +128,16 @@ def _best(rows: list[TableRow], get: Callable[[TableRow], float | None]) -> floa
 
 def markdown_table(rows: list[TableRow], symmetric: bool = False,
                    reference: TableRow | None = None) -> str:
-    """Table 1 layout; the best value of each column in bold; the yardstick row last."""
-    field = "pcp_symmetric" if symmetric else "pcp"
-    pcp_name = "Sym. PCP" if symmetric else "PCP"
+    """Table 1 layout; the best value of each column in bold; the yardstick row last.
+    ``symmetric``: the lenient scores (symmetry-lenient PCP, lenient Bi-PCP) instead."""
+    pcp_field, bi_field = ("pcp_symmetric", "bi_pcp_lenient") if symmetric else ("pcp", "bi_pcp")
+    pcp_name, bi_name = ("Sym. PCP", "Lenient Bi-PCP") if symmetric else ("PCP", "Bi-PCP")
     getters: list[tuple[str, Callable[[TableRow], float | None]]] = []
     for a in PCP_ALPHAS:
-        getters.append((f"{pcp_name} {a:g}", lambda r, a=a: getattr(r, field)[a]))
+        getters.append((f"{pcp_name} {a:g}", lambda r, a=a: getattr(r, pcp_field)[a]))
+    for a in PCP_ALPHAS:
+        getters.append((f"{bi_name} {a:g}", lambda r, a=a: getattr(r, bi_field)[a]))
     if not symmetric:
-        for a in PCP_ALPHAS:
-            getters.append((f"Bi-PCP {a:g}", lambda r, a=a: r.bi_pcp[a]))
         for a in CHAMFER_ALPHAS:
             getters.append((f"Chamfer acc. {a:g}", lambda r, a=a: r.chamfer_accuracy[a]))
     head = ["Method", "pairs"] + [g[0] for g in getters]
@@ -193,8 +200,11 @@ def markdown_report(scores: Sequence[PairScore], methods: Sequence[str], header:
                   markdown_table(rows, reference=reference_row(references, es.selects)), ""]
     if any(s.family == HARD for s in scores):
         parts += ["## Hard set by variation", "", hard_by_tag_table(scores, methods, references), ""]
-    parts += ["## Symmetry-lenient PCP (reported beside PCP, never instead)", ""]
-    for es in (EVAL_SETS[0], EVAL_SETS[2]):
+    parts += ["## Lenient scores (reported beside PCP and Bi-PCP, never instead)", "",
+              "Sym. PCP: each object against its best box symmetry. Lenient Bi-PCP: a round "
+              "trip also counts where it lands on the same place of an identical instance of "
+              "the object in its room (same label and box), under any box symmetry.", ""]
+    for es in EVAL_SETS[:3]:
         rows = tables[es.key]
         if rows:
             parts += [f"{es.title}:", "", markdown_table(

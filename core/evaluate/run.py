@@ -132,6 +132,10 @@ def run(rooms: Sequence[Scene], library: ShapeLibrary, counts: dict[str, int],
             "PCP / symmetric PCP over RoI objects with a counterpart; a missing map scores 0.",
             "Bi-PCP: the same method re-run with the scenes swapped, RoI = the ground-truth "
             "matched reference objects; mappable pairs only.",
+            "Lenient Bi-PCP (beside Bi-PCP, never instead): a round trip also counts where it "
+            "lands on the same place of an identical instance of its object in the same room "
+            "(same label, canonical box extents within 3 cm or 3 %), under any box symmetry: "
+            "a group taken from a room with several copies of it has that many valid inverses.",
             "Chamfer accuracy: mean over RoI objects of the two-sided Chamfer distance divided "
             "by its number of terms (metres) between F(P_i) and the reference object nearest "
             "its centroid, which must carry the same label; pairs without a common group score "
