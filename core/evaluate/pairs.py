@@ -396,6 +396,17 @@ def box_symmetries(extent: np.ndarray, square_tolerance: float = 0.05) -> list[n
 MAX_SYMMETRIES = 8
 
 
+def symmetric_images(u: np.ndarray) -> list[np.ndarray]:
+    """Canonical-frame points ``u`` (n, 3) under every symmetry of their box's footprint
+    (``box_symmetries`` of their extent), identity first."""
+    out = []
+    for g in box_symmetries(np.ptp(u, axis=0)):
+        ug = u.copy()
+        ug[:, :2] = u[:, :2] @ g.T
+        out.append(ug)
+    return out
+
+
 def assign(source: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Index into ``targets`` for every source point: Hungarian, nearest for any left over."""
     cost = cdist(source, targets)
@@ -412,11 +423,7 @@ def pseudo_ground_truth(target_obj: SceneObject, eval_points: np.ndarray,
     u = canonical_metric(target_obj, eval_points, scale)
     ref_pts = reference_obj.points[farthest_point_sampling(reference_obj.points, len(eval_points))]
     v = canonical_metric(reference_obj, ref_pts, scale)
-    out = []
-    for g in box_symmetries(np.ptp(u, axis=0)):
-        ug = u.copy()
-        ug[:, :2] = u[:, :2] @ g.T
-        out.append(ref_pts[assign(ug, v)])
+    out = [ref_pts[assign(ug, v)] for ug in symmetric_images(u)]
     out += [out[0]] * (MAX_SYMMETRIES - len(out))
     return np.stack(out)
 
@@ -478,12 +485,7 @@ def instance_places(source: SceneObject, points: np.ndarray, instance: SceneObje
     scale = box_size(object_pose(source))
     u = canonical_metric(source, points, scale)
     tree = cKDTree(canonical_metric(instance, instance.points, scale))
-    out = []
-    for g in box_symmetries(np.ptp(u, axis=0)):
-        ug = u.copy()
-        ug[:, :2] = u[:, :2] @ g.T
-        out.append(instance.points[tree.query(ug)[1]])
-    return np.stack(out)
+    return np.stack([instance.points[tree.query(ug)[1]] for ug in symmetric_images(u)])
 
 
 def round_trip_alternatives(target: Scene, roi_ids: Sequence[str], eval_points: np.ndarray,
