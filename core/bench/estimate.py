@@ -4,12 +4,13 @@ Fixture: a region of 3 objects (50 keypoints each) mapped into a reference room
 of 30 objects, top-5 maps. Per backend: per-phase medians (in process, imports
 and weight loading excluded), the second estimate against the same reference,
 the field's achieved FLOP/s on the queries it actually evaluated against a
-matrix multiply measured in the same run (``metered.py``; with the field's bucket
-threads and whether the BLAS was kept to one thread, ``core/threads.py``), and the total and
-the field queries for references of 10 up to 1,000 objects (median and
-fastest of ``--repeats`` fresh estimators each). Then, with the
-numpy backend: cold, cached-on-disk (new process) and warm estimates
-(``cache.py``) and a 100-job manifest with 1 and 2 processes (``manifest.py``).
+matrix multiply measured in the same run, also by the size of the calls
+(``metered.py``; with the field's bucket threads and whether the BLAS was kept
+to one thread, ``core/threads.py``), and the total and the field queries for
+references of 10 up to 1,000 objects (median and fastest of ``--repeats``
+fresh estimators each). Then, with the numpy backend: cold, cached-on-disk
+(new process) and warm estimates (``cache.py``) and a 100-job manifest with 1
+and 2 processes (``manifest.py``).
 ``targets`` compares the numbers with the issue's targets; on a shared machine
 compare ratios within one run.
 """
@@ -89,7 +90,8 @@ def run(backend: str, repeats: int, sizes: list[int]) -> dict:
                   "gflop": round(field.flops / 1e9, 3), "seconds": round(field.seconds, 3),
                   "achieved_gflops": round(achieved / 1e9, 2),
                   "matmul_gflops": round(matmul / 1e9, 2),
-                  "fraction_of_matmul": round(achieved / matmul, 3)},
+                  "fraction_of_matmul": round(achieved / matmul, 3),
+                  "by_call_size": field.by_call_size()},
         "total_s_by_reference_objects": scaling,
         "fastest_total_s_by_reference_objects": fastest,
         "field_queries_by_reference_objects": queries,
