@@ -479,13 +479,16 @@ def identical_instances(scene: Scene, oid: str) -> list[SceneObject]:
     return out
 
 
-def instance_places(source: SceneObject, points: np.ndarray, instance: SceneObject) -> np.ndarray:
-    """(S, n, 3): per symmetry of ``source``'s box (identity first), the point of
-    ``instance`` nearest to the canonical place of each of ``points`` (on ``source``)."""
+def instance_places(source: SceneObject, points: np.ndarray, instance: SceneObject,
+                    symmetries: bool = True) -> np.ndarray:
+    """(S, n, 3): per symmetry of ``source``'s box (identity first; only the identity
+    without ``symmetries``), the point of ``instance`` nearest to the canonical place of
+    each of ``points`` (on ``source``), in metres of ``source``'s box."""
     scale = box_size(object_pose(source))
     u = canonical_metric(source, points, scale)
     tree = cKDTree(canonical_metric(instance, instance.points, scale))
-    return np.stack([instance.points[tree.query(ug)[1]] for ug in symmetric_images(u)])
+    return np.stack([instance.points[tree.query(ug)[1]]
+                     for ug in (symmetric_images(u) if symmetries else [u])])
 
 
 def round_trip_alternatives(target: Scene, roi_ids: Sequence[str], eval_points: np.ndarray,
@@ -523,11 +526,8 @@ def canonical_placement(target: Scene, roi_ids: Sequence[str], reference: Scene,
         if matches.get(oid) is None:
             continue
         sel = eval_owner == k
-        source, counterpart = target.get(oid), reference.get(matches[oid])
-        scale = box_size(object_pose(source))
-        u = canonical_metric(source, eval_points[sel], scale)
-        _, nearest = cKDTree(canonical_metric(counterpart, counterpart.points, scale)).query(u)
-        out[sel] = counterpart.points[nearest]
+        out[sel] = instance_places(target.get(oid), eval_points[sel], reference.get(matches[oid]),
+                                   symmetries=False)[0]
     return out
 
 

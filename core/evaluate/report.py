@@ -126,22 +126,22 @@ def _best(rows: list[TableRow], get: Callable[[TableRow], float | None]) -> floa
     return max(vals) if vals else None
 
 
-def markdown_table(rows: list[TableRow], symmetric: bool = False,
+def markdown_table(rows: list[TableRow], lenient: bool = False,
                    reference: TableRow | None = None) -> str:
     """Table 1 layout; the best value of each column in bold; the yardstick row last.
-    ``symmetric``: the lenient scores (symmetry-lenient PCP, lenient Bi-PCP) instead."""
-    pcp_field, bi_field = ("pcp_symmetric", "bi_pcp_lenient") if symmetric else ("pcp", "bi_pcp")
-    pcp_name, bi_name = ("Sym. PCP", "Lenient Bi-PCP") if symmetric else ("PCP", "Bi-PCP")
+    ``lenient``: the lenient scores (symmetry-lenient PCP, lenient Bi-PCP) instead."""
+    pcp_field, bi_field = ("pcp_symmetric", "bi_pcp_lenient") if lenient else ("pcp", "bi_pcp")
+    pcp_name, bi_name = ("Sym. PCP", "Lenient Bi-PCP") if lenient else ("PCP", "Bi-PCP")
     getters: list[tuple[str, Callable[[TableRow], float | None]]] = []
     for a in PCP_ALPHAS:
         getters.append((f"{pcp_name} {a:g}", lambda r, a=a: getattr(r, pcp_field)[a]))
     for a in PCP_ALPHAS:
         getters.append((f"{bi_name} {a:g}", lambda r, a=a: getattr(r, bi_field)[a]))
-    if not symmetric:
+    if not lenient:
         for a in CHAMFER_ALPHAS:
             getters.append((f"Chamfer acc. {a:g}", lambda r, a=a: r.chamfer_accuracy[a]))
     head = ["Method", "pairs"] + [g[0] for g in getters]
-    if not symmetric:
+    if not lenient:
         head.append("median s / pair")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     bests = [_best(rows, g) for _, g in getters]
@@ -150,7 +150,7 @@ def markdown_table(rows: list[TableRow], symmetric: bool = False,
         cells = [r.method, str(r.pairs)]
         cells += [_cell(g(r), best=ranked and b is not None and g(r) is not None
                         and abs(g(r) - b) < 1e-9) for (_, g), b in zip(getters, bests)]
-        if not symmetric:
+        if not lenient:
             cells.append("—" if r.median_time_s is None else f"{r.median_time_s:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -208,7 +208,7 @@ def markdown_report(scores: Sequence[PairScore], methods: Sequence[str], header:
         rows = tables[es.key]
         if rows:
             parts += [f"{es.title}:", "", markdown_table(
-                rows, symmetric=True, reference=reference_row(references, es.selects)), ""]
+                rows, lenient=True, reference=reference_row(references, es.selects)), ""]
     if notes:
         parts += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     if figures:
