@@ -32,7 +32,9 @@
   queries on that object. The field is invariant to mirroring a whole scene,
   so D_S-(q) is D_S at q's mirror image: the other side of the same object,
   which only its (asymmetric) surroundings tell apart; it is the wrong mirror
-  image of a group.
+  image of a group. The focus needs a neighbour within the field's radius
+  (``context_focus``); a mirrored draw in a scene without one is a rearranged
+  one.
 - Query points, per object (supp. A.1): points of a grid in the object's box
   and an equal share of points near its surface. Each is paired with a point
   of S+; the negative query lies at the same place as the positive one (§3.2.1,
