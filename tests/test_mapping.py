@@ -17,6 +17,7 @@ from core.mapping.coarse_to_fine import (
     ranked_costs,
     ContextTerm,
     SURFACE_SLACK,
+    _best_distinct,
     BestIterate,
     Candidates,
     EstimatedMaps,
@@ -111,6 +112,22 @@ def test_top_k_maps_are_distinct(estimator, pair):
     for i, m in enumerate(est.maps):
         for n in est.maps[:i]:
             assert np.mean(np.linalg.norm(m.mapped_points - n.mapped_points, axis=1)) >= 0.3
+
+
+def test_every_distinct_refined_candidate_reaches_the_local_stage():
+    """The local stage reorders candidates, so none is cut by K: the best map must not
+    depend on how many maps were asked for. Near-copies of a better candidate and
+    candidates ranked above rho_valid stay out."""
+    preset = dataclasses.replace(load_preset(None), rho_valid=1.0, distinct_distance=0.3)
+    roi = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    shifts = np.array([[0, 0], [3, 0], [3.1, 0], [0, 3], [6, 0], [0, 6], [9, 0]], dtype=float)
+    rank = np.array([0.5, 0.2, 0.25, 0.7, 0.4, 1.5, 0.9])
+    n = len(rank)
+    cands = Candidates(np.zeros(n), np.ones((n, 3)), np.zeros(n, bool),
+                       np.column_stack([shifts, np.zeros(n)]), rank, np.zeros(n))
+    keep = _best_distinct(cands, np.full(n, 3), roi, np.zeros(3, int), preset)
+    # 2 is 0.1 m from 1 (a near-copy); 5 is above rho_valid; the rest in rank order
+    assert keep.tolist() == [1, 4, 0, 3, 6]
 
 
 def test_cancel_stops_estimation(estimator, pair):

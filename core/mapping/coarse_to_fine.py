@@ -1112,8 +1112,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
 
     start = time.perf_counter()
     order = (_best_per_place(cands, place, preset) if places
-             else _best_distinct(cands, count, problem.roi_points, problem.roi_classes, top_k,
-                                 preset))
+             else _best_distinct(cands, count, problem.roi_points, problem.roi_classes, preset))
     cands, matches = cands.take(order), [matches[c] for c in order]
     weight = _point_weight(problem, _matched(problem, matches))
     base = cands.warp(problem.roi_points)
@@ -1143,12 +1142,17 @@ def relative_penalty(penalty: np.ndarray, count: np.ndarray) -> np.ndarray:
 
 
 def _best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
-                   roi_classes: np.ndarray, top_k: int, preset: Preset) -> np.ndarray:
-    """The refined candidates worth a local stage: the best distinct ones, one spare.
+                   roi_classes: np.ndarray, preset: Preset) -> np.ndarray:
+    """The refined candidates worth a local stage: every distinct one, best first.
 
     Best is ``selection.preferred_order`` on the rank (full matches before
     partial ones; ``count`` (C,) matched RoI objects), among those ranked below
-    rho_valid (or the best one).
+    rho_valid (or the best one). All of them go on, whatever K: the local stage
+    reorders candidates (it registers every matched object onto its
+    counterpart), so keeping only the K + 1 best made the best map depend on
+    how many maps were asked for (2 of 164 test estimates, group-level and hard
+    pairs, returned another best map with K = 1 than with the front-ends'
+    default K = 8). ``max_refined`` bounds their number.
     """
     warped = cands.warp(roi_points)
     order = preferred_order(count, cands.rank, cands.A(), warped, roi_classes, preset.tie_tolerance)
@@ -1159,8 +1163,6 @@ def _best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
         if all(np.mean(np.linalg.norm(warped[c] - warped[k], axis=1)) >= preset.distinct_distance
                for k in keep):
             keep.append(int(c))
-        if len(keep) == top_k + 1:
-            break
     return np.array(keep, dtype=int)
 
 
