@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from core_fixtures import run_core
+from core_fixtures import office_pair, run_core
 
 from core import read_json, write_scene
 from core.batch.manifest import MANIFEST_FORMAT, Shard, read_manifest
@@ -62,7 +62,10 @@ def manifest(folder, jobs, name="jobs.json", **top):
     (lambda m: m["jobs"][1].update(out="T.json"), "both an input and an output"),
     (lambda m: m["jobs"][1].update(target="MISSING.json"), "'target' file 'MISSING.json' not found"),
     (lambda m: m["jobs"][1].update(out="nowhere/b.json"), "output folder"),
-    (lambda m: m["jobs"][1].update(top_k=True), "'top_k' must be an integer of at least 1"),
+    (lambda m: m["jobs"][1].update(top_k=True), "'top_k' must be an integer from 1 to 32"),
+    (lambda m: m["jobs"][1].update(top_k=33), "'top_k' must be an integer from 1 to 32"),
+    (lambda m: m["jobs"][1].update(seed=-1), "'seed' must be an integer from 0 to 2147483647"),
+    (lambda m: m["defaults"].update(places="yes"), "'places' must be true or false"),
     (lambda m: m["jobs"][1].update(preset="nope"), "no preset named 'nope'"),
     (lambda m: m["defaults"].update(speed=3), "unknown setting 'speed'"),
     (lambda m: m["jobs"][1].update(transfers=[{"objects": "O.json", "path": "P.json", "out": "out/x"}]),
@@ -71,6 +74,8 @@ def manifest(folder, jobs, name="jobs.json", **top):
      "'mode' must be one of direct, planned"),
     (lambda m: m["jobs"][1].update(transfers=[{"objects": "O.json", "out": "out/x", "map_index": -1}]),
      "'map_index' must be a non-negative integer"),
+    (lambda m: m["jobs"][1].update(transfers=[{"path": "P.json", "out": "out/x", "agent_radius": 0}]),
+     "'agent_radius' must be a number from 0.01 to 10.0"),
 ])
 def test_bad_manifests_are_one_clear_error(rooms, edit, needle):
     data = {"format": MANIFEST_FORMAT, "defaults": {}, "jobs": [job("a"), job("b")]}
@@ -139,6 +144,38 @@ def test_batch_runs_in_processes_resumes_and_reruns_what_changed(rooms):
     r = run_core("batch", "--manifest", path, "--report", report)
     assert r.returncode == 0, r.stderr
     assert [j["status"] for j in read_json(report)["jobs"]] == ["done", "skipped", "skipped"]
+
+
+def test_places_jobs_give_every_place_once_as_estimate_places(tmp_path):
+    """"places": true (here from the defaults) gives every analogous place, as
+    ``estimate --places`` and the Blender batch do: on an office of four desk corners,
+    four maps that claim no reference object twice, where the job's plain top-6 (the
+    default) repeats a corner."""
+    target, reference, _ = office_pair()
+    write_scene(target, tmp_path / "T.json")
+    write_scene(reference, tmp_path / "R.json")
+    (tmp_path / "out").mkdir()
+    roi = ["Desk", "Chair", "Lamp"]
+    jobs = [{"id": name, "target": "T.json", "reference": "R.json", "roi": roi, "top_k": 6,
+             "out": f"out/{name}.json", **extra}
+            for name, extra in (("places", {}), ("plain", {"places": False}))]
+    path = tmp_path / "places.json"
+    path.write_text(json.dumps({"format": MANIFEST_FORMAT, "defaults": {"places": True}, "jobs": jobs}))
+    assert [j.places for j in read_manifest(path).jobs] == [True, False]
+    r = run_core("batch", "--manifest", path)
+    assert r.returncode == 0, r.stderr
+    single = tmp_path / "out" / "single.json"
+    assert run_core("estimate", "--target", tmp_path / "T.json", "--reference", tmp_path / "R.json",
+                    "--roi", ",".join(roi), "--top-k", "6", "--places", "--out", single).returncode == 0
+    places = read_json(tmp_path / "out" / "places.json")["maps"]
+    assert [m["matches"] for m in places] == [m["matches"] for m in read_json(single)["maps"]]
+
+    def claims(maps: list[dict]) -> list[str]:
+        return [v for m in maps for v in m["matches"].values() if v is not None]
+
+    assert len(places) == 4 and len(set(claims(places))) == len(claims(places))
+    plain = read_json(tmp_path / "out" / "plain.json")["maps"]
+    assert len(plain) > 4 and len(set(claims(plain))) < len(claims(plain))
 
 
 def test_a_failing_job_does_not_stop_the_others(rooms):

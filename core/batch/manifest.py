@@ -21,10 +21,12 @@ from typing import Any, Callable, Sequence
 
 from ..errors import BadInput
 from ..jsonio import read_json
+from ..options import AGENT_RADIUS, SEED, TOP_K, Bounded
 from ..preset import load_preset
 from ..transfer.trajectory import MODES
 
 MANIFEST_FORMAT = "scene-analogy.manifest/1"
+DEFAULTABLE = ("top_k", "seed", "preset", "places")    # job settings ``defaults`` may set
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,7 @@ class Job:
     seed: int = 0
     preset: str | None = None
     transfers: tuple[Transfer, ...] = ()
+    places: bool = False          # every analogous place (``estimate --places``, the Blender batch's maps)
 
     @property
     def inputs(self) -> tuple[Path, ...]:
@@ -144,6 +147,12 @@ class _Fields:
             raise BadInput(f"{self.where}: '{name}' must be {expected or kind.__name__}, got {value!r}")
         return value
 
+    def bounded(self, name: str, option: Bounded, integer: bool) -> Any:
+        """The number ``name`` within ``option``'s range (the range every front-end checks)."""
+        return self.get(name, int if integer else (int, float), option.default,
+                        lambda v: option.minimum <= v <= option.maximum,
+                        f"{'an integer' if integer else 'a number'} from {option.minimum} to {option.maximum}")
+
     def file(self, name: str, must_exist: bool) -> Path:
         text = self.get(name, str, check=bool, expected="a file path")
         path = Path(text) if os.path.isabs(text) else self.folder / text
@@ -163,7 +172,7 @@ def _transfer(fields: _Fields) -> Transfer:
     if kinds[0] == "objects":
         return ObjectTransfer(fields.file("objects", must_exist=True), out, map_index)
     mode = fields.get("mode", str, "planned", lambda v: v in MODES, f"one of {', '.join(MODES)}")
-    radius = fields.get("agent_radius", (int, float), 0.25, lambda v: v > 0, "a positive number")
+    radius = fields.bounded("agent_radius", AGENT_RADIUS, integer=False)
     return PathTransfer(fields.file("path", must_exist=True), out, map_index, mode, float(radius))
 
 
@@ -189,8 +198,10 @@ def _job(fields: _Fields, defaults: dict[str, Any]) -> Job:
         transfers.append(_transfer(_Fields(entry, f"{fields.where}: transfers[{i}]", fields.folder)))
     return Job(job_id, fields.file("target", True), fields.file("reference", True), tuple(roi),
                fields.file("out", False),
-               merged.get("top_k", int, 1, lambda v: v >= 1, "an integer of at least 1"),
-               merged.get("seed", int, 0, expected="an integer"), preset, tuple(transfers))
+               merged.get("top_k", int, 1, lambda v: TOP_K.minimum <= v <= TOP_K.maximum,
+                          f"an integer from {TOP_K.minimum} to {TOP_K.maximum}"),
+               merged.bounded("seed", SEED, integer=True), preset, tuple(transfers),
+               merged.get("places", bool, False, expected="true or false"))
 
 
 def manifest_from_json(data: Any, path: Path) -> Manifest:
@@ -203,10 +214,10 @@ def manifest_from_json(data: Any, path: Path) -> Manifest:
     defaults = data.get("defaults", {})
     if not isinstance(defaults, dict):
         raise BadInput(f"{source}: 'defaults' must be a JSON object")
-    unknown = sorted(set(defaults) - {"top_k", "seed", "preset"})
+    unknown = sorted(set(defaults) - set(DEFAULTABLE))
     if unknown:
         raise BadInput(f"{source}: 'defaults' has an unknown setting '{unknown[0]}' "
-                       "(allowed: top_k, seed, preset)")
+                       f"(allowed: {', '.join(DEFAULTABLE)})")
     raw = data.get("jobs")
     if not isinstance(raw, list):
         raise BadInput(f"{source}: 'jobs' is missing or not a list")

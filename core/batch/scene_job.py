@@ -96,7 +96,8 @@ class SceneJobWorker:
     def run(self, job: Job) -> str:
         target, reference = read_scene(job.target), read_scene(job.reference)
         estimator = self.estimator(job.preset)
-        est = estimator.estimate(target, reference, list(job.roi), top_k=job.top_k, seed=job.seed)
+        est = estimator.estimate(target, reference, list(job.roi), top_k=job.top_k, seed=job.seed,
+                                 places=job.places)
         outputs = [(job.out, estimate_to_json(est, str(job.target), str(job.reference),
                                               seed=job.seed, preset=estimator.preset.name))]
         if est.status == "mapped":
