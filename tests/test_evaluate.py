@@ -7,7 +7,7 @@ import pytest
 from core.data.procedural import generate_room
 from core.data.shapes import ShapeLibrary
 from core.evaluate.harness import PairScore
-from core.evaluate.methods import build_methods, validity_accuracy, without_semantics
+from core.evaluate.methods import EveryPlace, build_methods, validity_accuracy, without_semantics
 from core.evaluate.report import REFERENCE_NAME
 from core.evaluate.run import main, run
 from core.field.descriptor import load_field
@@ -82,6 +82,24 @@ def test_without_semantics_zeroes_only_the_semantic_table():
     z = without_semantics(w)
     assert not np.any(z.arrays["sem.table"]) and np.any(w.arrays["sem.table"])
     assert all(np.array_equal(z.arrays[k], w.arrays[k]) for k in w.arrays if k != "sem.table")
+
+
+def test_every_place_row_asks_as_the_blender_panel_does():
+    """The row scores the best of every analogous place at the front-ends' K, the request
+    the Blender panel and batch make; the harness's top_k=1 does not narrow it."""
+    from core.options import TOP_K
+
+    calls = []
+
+    class Recorder:
+        def estimate(self, target, reference, roi_ids, top_k=1, seed=0, places=False):
+            calls.append((top_k, seed, places))
+            return "estimate"
+
+    assert EveryPlace(Recorder()).estimate(None, None, ["Desk"], top_k=1, seed=5) == "estimate"
+    assert calls == [(TOP_K.default, 5, True)]
+    row = next(m for m in build_methods(load_preset("untrained"), ["places"]))
+    assert isinstance(row.method, EveryPlace) and "every place" in row.name
 
 
 def test_cli_rejects_an_unknown_method(capsys):

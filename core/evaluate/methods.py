@@ -12,25 +12,46 @@
   scale than the learned field's, so its validity threshold rho_valid is
   calibrated on pairs from the validation rooms (``calibrate_validity``):
   the threshold that maximises Chamfer accuracy@0.15 there.
+* Ours, every place: the same estimator as the Blender panel and the batch run
+  it (``places``, K = the front-ends' default), its best place scored: the
+  plain top-K of the other rows finds the best map among fewer candidates per
+  place and more per map (``mapping/places.py``), so the two best maps differ
+  on some pairs.
 * Rigid label matcher and scene graph matching (``baselines.py``).
 """
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 
 from ..errors import BadInput
-from ..estimator import Estimator, Field
+from ..estimator import Estimate, Estimator, Field
 from ..field.descriptor import DescriptorField, FieldWeights, load_field
+from ..options import TOP_K
 from ..preset import Preset, load_preset
+from ..scene.scene import Scene
 from .baselines import RigidLabelMatcher, SceneGraphMatcher
 from .handcrafted import HandcraftedField
 from .harness import NamedMethod, PairScore, score_pair
 from .pairs import ScenePair
 
-METHOD_KEYS = ("graph", "rigid", "handcrafted", "untrained", "no-semantic", "no-local", "ours")
+METHOD_KEYS = ("graph", "rigid", "handcrafted", "untrained", "no-semantic", "no-local", "places", "ours")
+
+
+@dataclass(frozen=True)
+class EveryPlace:
+    """An estimator asked for every analogous place, as the Blender panel and the batch ask
+    (K = the front-ends' default); the harness scores the best one."""
+
+    estimator: Estimator
+    places: int = TOP_K.default
+
+    def estimate(self, target: Scene, reference: Scene, roi_ids: Sequence[str], top_k: int = 1,
+                 seed: int = 0) -> Estimate:
+        return self.estimator.estimate(target, reference, roi_ids, top_k=max(top_k, self.places),
+                                       seed=seed, places=True)
 
 
 def parse_method_keys(text: str) -> list[str]:
@@ -125,6 +146,12 @@ def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
             rows.append(NamedMethod("Ours w/o local displacement", Estimator(affine),
                                     "the refined affine map alone: no per-object motions, "
                                     "registration or free displacements"))
+        elif key == "places":
+            rows.append(NamedMethod("Ours, every place (Blender panel and batch)",
+                                    EveryPlace(Estimator(preset)),
+                                    f"preset '{preset.name}', every analogous place "
+                                    f"(K = {TOP_K.default}), as the Blender panel and batch "
+                                    "search; its best place scored"))
         elif key == "ours":
             same = (" = the untrained field, so there is no separate untrained row"
                     if same_as_untrained and "untrained" in keys else "")
