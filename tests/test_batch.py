@@ -149,8 +149,8 @@ def test_batch_runs_in_processes_resumes_and_reruns_what_changed(rooms):
 def test_places_jobs_give_every_place_once_as_estimate_places(tmp_path):
     """"places": true (here from the defaults) gives every analogous place, as
     ``estimate --places`` and the Blender batch do: on an office of four desk corners,
-    four maps that claim no reference object twice, where the job's plain top-6 (the
-    default) repeats a corner."""
+    four maps that claim no reference object twice, where the same job with "places":
+    false (plain top-6, the default) repeats a corner."""
     target, reference, _ = office_pair()
     write_scene(target, tmp_path / "T.json")
     write_scene(reference, tmp_path / "R.json")

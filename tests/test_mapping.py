@@ -17,7 +17,7 @@ from core.mapping.coarse_to_fine import (
     ranked_costs,
     ContextTerm,
     SURFACE_SLACK,
-    _best_distinct,
+    best_distinct,
     BestIterate,
     Candidates,
     EstimatedMaps,
@@ -125,7 +125,7 @@ def test_every_distinct_refined_candidate_reaches_the_local_stage():
     n = len(rank)
     cands = Candidates(np.zeros(n), np.ones((n, 3)), np.zeros(n, bool),
                        np.column_stack([shifts, np.zeros(n)]), rank, np.zeros(n))
-    keep = _best_distinct(cands, np.full(n, 3), roi, np.zeros(3, int), preset)
+    keep = best_distinct(cands, np.full(n, 3), roi, np.zeros(3, int), preset)
     # 2 is 0.1 m from 1 (a near-copy); 5 is above rho_valid; the rest in rank order
     assert keep.tolist() == [1, 4, 0, 3, 6]
 

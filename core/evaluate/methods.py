@@ -12,11 +12,12 @@
   scale than the learned field's, so its validity threshold rho_valid is
   calibrated on pairs from the validation rooms (``calibrate_validity``):
   the threshold that maximises Chamfer accuracy@0.15 there.
-* Ours, every place: the same estimator as the Blender panel and the batch run
-  it (``places``, K = the front-ends' default), its best place scored: the
-  plain top-K of the other rows finds the best map among fewer candidates per
-  place and more per map (``mapping/places.py``), so the two best maps differ
-  on some pairs.
+* Ours, every place: the estimator as the Blender panel and the batch run it
+  (``places``, K = the front-ends' default), its best place scored. The other
+  rows ask for the paper's plain top-K; the two searches keep different
+  candidates (every place: K times the coarse candidates, up to two refined
+  per place; plain: the six best refined, often of one place), so their best
+  maps differ on some pairs.
 * Rigid label matcher and scene graph matching (``baselines.py``).
 """
 from __future__ import annotations

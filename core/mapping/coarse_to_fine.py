@@ -994,7 +994,7 @@ def _best_per_place(cands: Candidates, place: np.ndarray, preset: Preset) -> np.
     """Indices of the refined candidate of each place with the lowest rank, if under rho_valid.
 
     When no place has one, the best candidate overall goes on (the local stage
-    may still bring it under the threshold), as in ``_best_distinct``.
+    may still bring it under the threshold), as in ``best_distinct``.
     """
     winners = []
     for p in np.unique(place):
@@ -1112,7 +1112,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
 
     start = time.perf_counter()
     order = (_best_per_place(cands, place, preset) if places
-             else _best_distinct(cands, count, problem.roi_points, problem.roi_classes, preset))
+             else best_distinct(cands, count, problem.roi_points, problem.roi_classes, preset))
     cands, matches = cands.take(order), [matches[c] for c in order]
     weight = _point_weight(problem, _matched(problem, matches))
     base = cands.warp(problem.roi_points)
@@ -1141,7 +1141,7 @@ def relative_penalty(penalty: np.ndarray, count: np.ndarray) -> np.ndarray:
     return np.maximum(penalty - best, 0.0)
 
 
-def _best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
+def best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
                    roi_classes: np.ndarray, preset: Preset) -> np.ndarray:
     """The refined candidates worth a local stage: every distinct one, best first.
 
