@@ -147,9 +147,11 @@ class _Fields:
             raise BadInput(f"{self.where}: '{name}' must be {expected or kind.__name__}, got {value!r}")
         return value
 
-    def bounded(self, name: str, option: Bounded, integer: bool) -> Any:
-        """The number ``name`` within ``option``'s range (the range every front-end checks)."""
-        return self.get(name, int if integer else (int, float), option.default,
+    def bounded(self, name: str, option: Bounded, integer: bool, default: Any = None) -> Any:
+        """The number ``name`` within ``option``'s range (the range every front-end checks);
+        missing: ``default``, or the option's own default."""
+        return self.get(name, int if integer else (int, float),
+                        option.default if default is None else default,
                         lambda v: option.minimum <= v <= option.maximum,
                         f"{'an integer' if integer else 'a number'} from {option.minimum} to {option.maximum}")
 
@@ -198,8 +200,7 @@ def _job(fields: _Fields, defaults: dict[str, Any]) -> Job:
         transfers.append(_transfer(_Fields(entry, f"{fields.where}: transfers[{i}]", fields.folder)))
     return Job(job_id, fields.file("target", True), fields.file("reference", True), tuple(roi),
                fields.file("out", False),
-               merged.get("top_k", int, 1, lambda v: TOP_K.minimum <= v <= TOP_K.maximum,
-                          f"an integer from {TOP_K.minimum} to {TOP_K.maximum}"),
+               merged.bounded("top_k", TOP_K, integer=True, default=1),
                merged.bounded("seed", SEED, integer=True), preset, tuple(transfers),
                merged.get("places", bool, False, expected="true or false"))
 

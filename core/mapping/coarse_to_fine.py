@@ -1142,7 +1142,7 @@ def relative_penalty(penalty: np.ndarray, count: np.ndarray) -> np.ndarray:
 
 
 def best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
-                   roi_classes: np.ndarray, preset: Preset) -> np.ndarray:
+                  roi_classes: np.ndarray, preset: Preset) -> np.ndarray:
     """The refined candidates worth a local stage: every distinct one, best first.
 
     Best is ``selection.preferred_order`` on the rank (full matches before
