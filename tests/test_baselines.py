@@ -9,6 +9,7 @@ from core.evaluate.baselines import (
     RigidLabelMatcher,
     SceneGraphMatcher,
     connected_subsets,
+    equal_cost_assignments,
     jaccard,
     relation_graph,
     rigid_icp,
@@ -157,6 +158,32 @@ def test_connected_subsets_of_a_path():
     graph = relation_graph(objs)           # a path o0 - o1 - o2 - o3 (gaps 0.4 m: "near")
     subsets = connected_subsets(graph, 3, limit=100)
     assert set(subsets) == {(0,), (1,), (2,), (3,), (0, 1), (1, 2), (2, 3), (0, 1, 2), (1, 2, 3)}
+
+
+def test_equal_cost_assignments_lists_every_optimum():
+    cost = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    found = {tuple(c) for _, c in equal_cost_assignments(cost, 5)}
+    assert found == {(0, 1), (1, 0)}
+    tall = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 1.0]])
+    assert [(tuple(r), tuple(c)) for r, c in equal_cost_assignments(tall, 5)] == [((0, 1), (0, 1))]
+    assert len(equal_cost_assignments(np.zeros((6, 6)), 5)) == 1      # too large: one optimum
+
+
+def test_scene_graph_matcher_does_not_depend_on_object_order():
+    """Two desk corners with the same relations: the one arranged like the RoI wins,
+    however the reference lists its objects (a tie used to go to the first listed)."""
+    roi = [box_object("desk", "desk", [0, 0, 0.375], [1.2, 0.6, 0.75], seed=1),
+           box_object("chair", "chair", [0, 0.5, 0.45], [0.5, 0.5, 0.9], seed=2)]
+    like = [box_object("desk_a", "desk", [5, 0, 0.375], [1.2, 0.6, 0.75], seed=3),
+            box_object("chair_a", "chair", [5, 0.5, 0.45], [0.5, 0.5, 0.9], seed=4)]
+    unlike = [box_object("desk_b", "desk", [0, 5, 0.375], [1.2, 0.6, 0.75], seed=5),
+              box_object("chair_b", "chair", [0.75, 5.45, 0.45], [0.5, 0.5, 0.9], seed=6)]
+    target = Scene(tuple(roi))
+    found = []
+    for objects in (unlike + like, like + unlike, like[::-1] + unlike[::-1]):
+        est = SceneGraphMatcher().estimate(target, Scene(tuple(objects)), ["desk", "chair"])
+        found.append(est.maps[0].matches)
+    assert found == [{"desk": "desk_a", "chair": "chair_a"}] * 3
 
 
 def test_jaccard_on_multisets():

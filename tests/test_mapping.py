@@ -5,7 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from core_fixtures import desk_pair
+from core_fixtures import desk_pair, office_pair
 
 from core.bench.fixture import fixture as bench_fixture
 from core.data.synthetic import RigidMotion, box_object, moved_copy, random_room
@@ -128,6 +128,24 @@ def test_every_distinct_refined_candidate_reaches_the_local_stage():
     keep = best_distinct(cands, np.full(n, 3), roi, np.zeros(3, int), preset)
     # 2 is 0.1 m from 1 (a near-copy); 5 is above rho_valid; the rest in rank order
     assert keep.tolist() == [1, 4, 0, 3, 6]
+
+
+@pytest.mark.parametrize("places", [False, True])
+def test_maps_do_not_depend_on_the_order_objects_are_listed_in(places):
+    """A Blender collection or a scene file lists objects in any order: reversed lists
+    give the same maps, also among four equally good copies of the group."""
+    target, reference, _ = office_pair()
+    estimator = Estimator(load_preset(None))
+
+    def reversed_scene(scene: Scene) -> Scene:
+        return Scene(scene.objects[::-1], scene.corners, scene.name)
+
+    ours = estimator.estimate(target, reference, ROI, top_k=4, places=places)
+    theirs = estimator.estimate(reversed_scene(target), reversed_scene(reference), ROI,
+                                top_k=4, places=places)
+    assert [m.matches for m in theirs.maps] == [m.matches for m in ours.maps]
+    for a, b in zip(theirs.maps, ours.maps):
+        assert np.allclose(a.mapped_points, b.mapped_points, atol=1e-4)
 
 
 def test_cancel_stops_estimation(estimator, pair):

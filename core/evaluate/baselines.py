@@ -19,7 +19,9 @@ harness scores every method alike.
   the reference subgraph most similar to the RoI subgraph by the Jaccard
   coefficients of node labels and relation triplets (Wald et al.), Hungarian
   node matching on label + adjacent-edge features, a similarity transform from
-  the matched centroids, then rigid ICP per matched object. The per-object ICP
+  the matched centroids (ties between subgraphs and node matchings broken by
+  how well it fits, never by the objects' order), then rigid ICP per matched
+  object. The per-object ICP
   alignments become the map's local displacement (a thin-plate spline through
   the RoI keypoints), so the dense map is defined everywhere.
 
@@ -296,6 +298,40 @@ def subgraph_similarity(g1: SceneGraph, s1: tuple[int, ...], g2: SceneGraph,
     return 0.5 * (jaccard(nodes1, nodes2) + jaccard(g1.triplets(s1), g2.triplets(s2)))
 
 
+def _shape_gap(roi: list[ObjectSummary], ref: list[ObjectSummary], pairs: list[tuple[int, int]],
+               sim: Similarity) -> float:
+    """Mean distance of the matched RoI objects' points, moved by ``sim``, to their matches'."""
+    return float(np.mean([cKDTree(ref[j].points).query(sim(roi[i].points))[0].mean()
+                          for i, j in pairs]))
+
+
+def equal_cost_assignments(cost: np.ndarray, max_rows: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Every assignment of rows to columns of ``cost`` (R, C) as cheap as the optimal one.
+
+    ``linear_sum_assignment`` returns one optimum, chosen by index order; with at
+    most ``max_rows`` rows and columns every injective assignment is enumerated
+    (at most 5! = 120) and all optima are returned, in a fixed order. Larger
+    problems get the one optimum.
+    """
+    rows, cols = linear_sum_assignment(cost)
+    if max(cost.shape) > max_rows:
+        return [(rows, cols)]
+    optimum = float(cost[rows, cols].sum())
+    r, c = cost.shape
+    out = []
+    if r <= c:
+        for perm in itertools.permutations(range(c), r):
+            total = float(cost[np.arange(r), perm].sum())
+            if total <= optimum + 1e-9 * max(1.0, abs(optimum)):
+                out.append((np.arange(r), np.array(perm)))
+    else:
+        for perm in itertools.permutations(range(r), c):
+            total = float(cost[perm, np.arange(c)].sum())
+            if total <= optimum + 1e-9 * max(1.0, abs(optimum)):
+                out.append((np.array(perm), np.arange(c)))
+    return out
+
+
 def rigid_icp(src: np.ndarray, dst: np.ndarray, iterations: int = 20) -> Similarity:
     """Point-to-point ICP with a proper yaw-only rigid transform (objects stay upright)."""
     tree = cKDTree(dst)
@@ -313,12 +349,21 @@ def rigid_icp(src: np.ndarray, dst: np.ndarray, iterations: int = 20) -> Similar
 
 @dataclass(frozen=True)
 class SceneGraphMatcher:
-    """Scene graph matching followed by a centroid similarity fit and per-object ICP."""
+    """Scene graph matching followed by a centroid similarity fit and per-object ICP.
+
+    Subgraphs are ranked by their similarity; equally similar ones (frequent:
+    the Jaccard coefficients take few values) by how many objects they match,
+    then by how close their similarity carries the RoI objects' points to their
+    matches', so that the result does not depend on the order of the objects
+    in the scene (it did: group-level Bi-PCP@0.25 0.80 in the pairs' order,
+    0.65-0.72 with the objects shuffled).
+    """
 
     name: str = "Scene graph matching"
     min_similarity: float = 0.5   # below this best subgraph similarity: unmappable
     subset_limit: int = 20000
     budget: int = 50
+    max_enumerated: int = 5      # RoIs up to this size: every equal-cost node matching is tried
 
     def estimate(self, target: Scene, reference: Scene, roi_ids: list[str], top_k: int = 1,
                  seed: int = 0) -> Estimate:
@@ -334,19 +379,33 @@ class SceneGraphMatcher:
         roi_labels = {o.label for o in roi}
         nodes = {i for i, r in enumerate(ref) if r.label in roi_labels}
         candidates = connected_subsets(g_ref, len(roi), self.subset_limit, nodes)
-        scored = sorted(((subgraph_similarity(g_roi, whole, g_ref, s), s) for s in candidates),
+        scored = sorted(((round(subgraph_similarity(g_roi, whole, g_ref, s), 9), s) for s in candidates),
                         key=lambda x: -x[0])
         maps: list[SceneMap] = []
-        for similarity, subset in scored:
+        for similarity, tier in itertools.groupby(scored, key=lambda x: x[0]):
             if similarity < self.min_similarity or len(maps) >= top_k:
                 break
-            smap = self._align(roi, g_roi, ref, g_ref, subset, 1.0 - similarity)
-            if smap is not None:
-                maps.append(smap)
+            # equally similar subgraphs (the Jaccard scores tie often) are ranked by how
+            # many objects they match and how well their similarity carries the RoI
+            # objects onto their matches, not by the order of the objects in the file
+            aligned = [a for a in (self._assign(roi, g_roi, ref, g_ref, s) for _, s in tier)
+                       if a is not None]
+            for pairs, sim, _ in sorted(aligned, key=lambda a: (-len(a[0]), a[2])):
+                if len(maps) >= top_k:
+                    break
+                maps.append(self._map(roi, ref, pairs, sim, 1.0 - similarity))
         return _result(maps, roi_ids, started)
 
-    def _align(self, roi: list[ObjectSummary], g_roi: SceneGraph, ref: list[ObjectSummary],
-               g_ref: SceneGraph, subset: tuple[int, ...], cost: float) -> SceneMap | None:
+    def _assign(self, roi: list[ObjectSummary], g_roi: SceneGraph, ref: list[ObjectSummary],
+                g_ref: SceneGraph, subset: tuple[int, ...]
+                ) -> tuple[list[tuple[int, int]], Similarity, float] | None:
+        """Node matching on relation histograms, then the centroid similarity fit (proper or
+        mirrored) that carries the matched objects' points closest to their matches', with
+        that distance (``_shape_gap``); None: no match.
+
+        Node matchings of equal histogram cost (same-label objects with the same
+        relations) are told apart by that distance, not by the order of the objects.
+        """
         sub = list(subset)
         whole = tuple(range(len(roi)))
         feats = np.stack([g_roi.node_feature(i, whole) for i in whole])
@@ -354,15 +413,23 @@ class SceneGraphMatcher:
         c = np.abs(feats[:, None] - sub_feats[None]).sum(axis=2)
         same = np.array([[a.label is not None and a.label == ref[j].label for j in sub] for a in roi])
         c = np.where(same, c, PROHIBITIVE)
-        rows, cols = linear_sum_assignment(c)
-        pairs = [(int(r), sub[int(k)]) for r, k in zip(rows, cols) if c[r, k] < PROHIBITIVE]
-        if not pairs:
-            return None
-        src = np.stack([roi[i].centroid for i, _ in pairs])
-        dst = np.stack([ref[j].centroid for _, j in pairs])
-        proper, mirrored = (fit_similarity(src, dst, m) for m in (False, True))
-        residual = [float(np.sum((f(src) - dst) ** 2)) for f in (proper, mirrored)]
-        sim = mirrored if residual[1] < residual[0] - 1e-9 else proper
+        best: tuple[list[tuple[int, int]], Similarity, float] | None = None
+        for rows, cols in equal_cost_assignments(c, self.max_enumerated):
+            pairs = [(int(r), sub[int(k)]) for r, k in zip(rows, cols) if c[r, k] < PROHIBITIVE]
+            if not pairs:
+                continue
+            src = np.stack([roi[i].centroid for i, _ in pairs])
+            dst = np.stack([ref[j].centroid for _, j in pairs])
+            for mirror in (False, True):
+                sim = fit_similarity(src, dst, mirror)
+                gap = _shape_gap(roi, ref, pairs, sim)
+                if best is None or gap < best[2] - 1e-9:
+                    best = (pairs, sim, gap)
+        return best
+
+    def _map(self, roi: list[ObjectSummary], ref: list[ObjectSummary], pairs: list[tuple[int, int]],
+             sim: Similarity, cost: float) -> SceneMap:
+        """The similarity, then every matched object ICP-aligned onto its match."""
         control, disp = [], []
         matched = dict(pairs)
         for i, o in enumerate(roi):
