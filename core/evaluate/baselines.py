@@ -379,6 +379,7 @@ class SceneGraphMatcher:
         roi_labels = {o.label for o in roi}
         nodes = {i for i, r in enumerate(ref) if r.label in roi_labels}
         candidates = connected_subsets(g_ref, len(roi), self.subset_limit, nodes)
+        # rounded, so that equal Jaccard sums reached in a different order are one tier
         scored = sorted(((round(subgraph_similarity(g_roi, whole, g_ref, s), 9), s) for s in candidates),
                         key=lambda x: -x[0])
         maps: list[SceneMap] = []
