@@ -67,6 +67,12 @@ class ObjectSummary:
     def centroid(self) -> np.ndarray:
         return self.points.mean(axis=0)
 
+    @cached_property
+    def tree(self) -> cKDTree:
+        """A search tree over the keypoints, built once (every subgraph and node matching
+        that matches the object searches it)."""
+        return cKDTree(self.points)
+
 
 def summarise(scene: Scene, ids: list[str] | None = None, budget: int = 50) -> list[ObjectSummary]:
     """Normalised label and ``budget`` farthest-point keypoints of each (listed) object."""
@@ -301,8 +307,7 @@ def subgraph_similarity(g1: SceneGraph, s1: tuple[int, ...], g2: SceneGraph,
 def _shape_gap(roi: list[ObjectSummary], ref: list[ObjectSummary], pairs: list[tuple[int, int]],
                sim: Similarity) -> float:
     """Mean distance of the matched RoI objects' points, moved by ``sim``, to their matches'."""
-    return float(np.mean([cKDTree(ref[j].points).query(sim(roi[i].points))[0].mean()
-                          for i, j in pairs]))
+    return float(np.mean([ref[j].tree.query(sim(roi[i].points))[0].mean() for i, j in pairs]))
 
 
 def equal_cost_assignments(cost: np.ndarray, max_rows: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -313,22 +318,17 @@ def equal_cost_assignments(cost: np.ndarray, max_rows: int) -> list[tuple[np.nda
     (at most 5! = 120) and all optima are returned, in a fixed order. Larger
     problems get the one optimum.
     """
+    r, c = cost.shape
+    if r > c:                  # more rows than columns: assign the columns, then swap back
+        return [(rows, cols) for cols, rows in equal_cost_assignments(cost.T, max_rows)]
     rows, cols = linear_sum_assignment(cost)
-    if max(cost.shape) > max_rows:
+    if c > max_rows:
         return [(rows, cols)]
     optimum = float(cost[rows, cols].sum())
-    r, c = cost.shape
     out = []
-    if r <= c:
-        for perm in itertools.permutations(range(c), r):
-            total = float(cost[np.arange(r), perm].sum())
-            if total <= optimum + 1e-9 * max(1.0, abs(optimum)):
-                out.append((np.arange(r), np.array(perm)))
-    else:
-        for perm in itertools.permutations(range(r), c):
-            total = float(cost[perm, np.arange(c)].sum())
-            if total <= optimum + 1e-9 * max(1.0, abs(optimum)):
-                out.append((np.array(perm), np.arange(c)))
+    for perm in itertools.permutations(range(c), r):
+        if float(cost[rows, perm].sum()) <= optimum + 1e-9 * max(1.0, abs(optimum)):
+            out.append((rows, np.array(perm)))
     return out
 
 
