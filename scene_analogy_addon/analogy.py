@@ -12,7 +12,7 @@ raised *before* anything is changed.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import bpy
@@ -45,6 +45,7 @@ from .export import (
 from .job import CANCELLED, DONE, ERROR, JobError, Outcome, Request
 from .keyframes import agent_motion, sample_world_poses
 from .rooms import Room, reference_room, results_collection, target_objects
+from .units import metres_per_unit
 from .writeback import (
     AGENT,
     PATH_CURVE,
@@ -300,7 +301,7 @@ def transfer_agent(context: bpy.types.Context, agent: bpy.types.Object, mode: st
     [asset] = rooms.moved
     root = bpy.data.objects[asset.root]
     motion = agent_motion(context.scene, root)
-    sampled = sample_world_poses(context.scene, root, motion)
+    sampled = sample_world_poses(context.scene, root, motion).rescaled(metres_per_unit(context.scene))
     target = rooms.target.without([asset.root])
     if not any(target.has(o.name) for o in results.stored_objects(settings, "result_roi")):
         raise BadInput("the region of interest of the stored maps is gone from the file")
@@ -310,8 +311,10 @@ def transfer_agent(context: bpy.types.Context, agent: bpy.types.Object, mode: st
              for index, scene_map in chosen]
     collection = results_collection(rooms.room)
     remove_results(collection, [root], {AGENT, PATH_CURVE})
+    unit = 1.0 / metres_per_unit(rooms.room.bpy_scene())        # metres -> the reference scene's units
     return [w for index, path in moved
-            for w in write_agent(root, asset.parts, motion, sampled, path, collection, index)]
+            for w in write_agent(root, asset.parts, motion, sampled.rescaled(unit),
+                                 replace(path, points=path.points * unit), collection, index)]
 
 
 def label_report(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> list[tuple[str, str, str | None]]:

@@ -58,6 +58,7 @@ from ..core import (
     triangle_areas,
 )
 from .compat import evaluated_data_id
+from .units import to_metres
 
 RESULT_TAG = "scene_analogy_result"          # custom property on everything write-back creates
 LABEL_PROPERTY = "scene_analogy_label"       # custom property: the user's label for an object
@@ -313,8 +314,10 @@ class _Gathered:
 
 def _gather(depsgraph: bpy.types.Depsgraph, root_of: dict[str, str], count: int, seed: int,
             progress: Progress | None, phase: str) -> _Gathered:
-    """Samples of every unique geometry the wanted objects show, and where each instance puts them."""
+    """Samples of every unique geometry the wanted objects show, and where each instance puts them
+    (world matrices into metres)."""
     out = _Gathered()
+    metres = to_metres(depsgraph.scene)
     last = time.perf_counter()
     hidden: dict[str, bool] = {}
     for inst in depsgraph.object_instances:
@@ -329,7 +332,7 @@ def _gather(depsgraph: bpy.types.Depsgraph, root_of: dict[str, str], count: int,
             continue
         out.seen.add(owner)
         if not inst.is_instance and owner == root:
-            out.matrices[root] = np.array(inst.matrix_world, dtype=np.float64)
+            out.matrices[root] = metres @ np.array(inst.matrix_world, dtype=np.float64)
         if inst.object.type not in SURFACE_TYPES:
             continue
         key = _geometry_key(inst)
@@ -339,16 +342,18 @@ def _gather(depsgraph: bpy.types.Depsgraph, root_of: dict[str, str], count: int,
                 progress(len(out.seen) / len(root_of), phase)
                 last = time.perf_counter()
         if out.samples[key] is not None:
-            out.instances.setdefault(root, []).append((key, np.array(inst.matrix_world, dtype=np.float64)))
+            out.instances.setdefault(root, []).append((key, metres @ np.array(inst.matrix_world, dtype=np.float64)))
     return out
 
 
 def _structure_points(objects: Iterable[bpy.types.Object], depsgraph: bpy.types.Depsgraph) -> np.ndarray:
+    """The structure objects' vertices in metres."""
     pts = []
+    metres = to_metres(depsgraph.scene)
     for obj in objects:
         obj_eval = obj.evaluated_get(depsgraph)
         verts, _ = _surface_arrays(obj_eval, exact=False)
-        pts.append(transform_points(verts.astype(np.float64), np.array(obj_eval.matrix_world)))
+        pts.append(transform_points(verts.astype(np.float64), metres @ np.array(obj_eval.matrix_world)))
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
@@ -359,15 +364,17 @@ def _box_corners(points: np.ndarray) -> np.ndarray:
 
 
 def asset_surface(parts: Sequence[str], depsgraph: bpy.types.Depsgraph) -> tuple[np.ndarray, np.ndarray]:
-    """The exact evaluated surface of an asset's parts in world space: vertices (V, 3), triangles (T, 3)."""
+    """The exact evaluated surface of an asset's parts in world space, in metres: vertices (V, 3),
+    triangles (T, 3)."""
     wanted = set(parts)
+    metres = to_metres(depsgraph.scene)
     verts, tris, offset = [], [], 0
     for inst in depsgraph.object_instances:
         owner = (inst.parent if inst.is_instance else inst.object).original.name
         if owner not in wanted or inst.object.type not in SURFACE_TYPES:
             continue
         v, t = _surface_arrays(inst.object, exact=True)
-        verts.append(transform_points(v.astype(np.float64), np.array(inst.matrix_world, dtype=np.float64)))
+        verts.append(transform_points(v.astype(np.float64), metres @ np.array(inst.matrix_world, dtype=np.float64)))
         tris.append(t + offset)
         offset += len(v)
     if not verts:
@@ -428,7 +435,7 @@ def export_room(objects: Sequence[bpy.types.Object], depsgraph: bpy.types.Depsgr
         root = by_name[asset.root]
         matrix = gathered.matrices.get(asset.root)
         if matrix is None:                     # a hidden root whose parts are visible
-            matrix = np.array(root.matrix_world, dtype=np.float64)
+            matrix = to_metres(depsgraph.scene) @ np.array(root.matrix_world, dtype=np.float64)
         scene_objects.append(SceneObject(asset.root, label_text(root, asset), gathered.points(asset.root, samples),
                                          matrix))
     corners = None

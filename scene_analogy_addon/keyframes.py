@@ -19,7 +19,7 @@ F-curve and attribute, instead of one ``keyframe_insert`` per key.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
@@ -34,6 +34,7 @@ from .compat import (  # noqa: F401 - LAYERED_ACTIONS, id_fcurves: re-exported f
     object_fcurves,
     remove_fcurve,
 )
+from .units import metres_per_unit
 
 LOCATION_PATHS = frozenset({"location", "delta_location"})
 ROTATION_PATHS = frozenset({"rotation_euler", "rotation_quaternion", "rotation_axis_angle",
@@ -72,6 +73,12 @@ class SampledPath:
     rotations: np.ndarray
     scale: np.ndarray
     object_matrix: np.ndarray
+
+    def rescaled(self, factor: float) -> "SampledPath":
+        """The same motion with lengths times ``factor`` (another length unit, ``units``)."""
+        scaling = np.diag([factor, factor, factor, 1.0])
+        return replace(self, origins=self.origins * factor, scale=self.scale * factor,
+                       object_matrix=scaling @ self.object_matrix)
 
 
 # ----------------------------------------------------------------------------------------
@@ -191,7 +198,7 @@ def sample_world_poses(scene: bpy.types.Scene, obj: bpy.types.Object, motion: Mo
                 scale, object_matrix = frame_scale, np.array(obj.matrix_world, dtype=np.float64)
     finally:
         scene.frame_set(current[0], subframe=current[1])
-    if len(frames) < 2 or np.ptp(origins, axis=0).max() < STILL:
+    if len(frames) < 2 or np.ptp(origins, axis=0).max() * metres_per_unit(scene) < STILL:
         raise BadInput(f"'{obj.name}' does not move: give it location keys, an animated parent or a path "
                        "to follow")
     return SampledPath(np.asarray(frames, dtype=np.float64), origins, rotations, scale, object_matrix)

@@ -26,6 +26,7 @@ from .preview_plan import (
     drawing_for,
     geometry,
 )
+from .units import points_from_metres
 
 SOURCE_COLOUR = (0.2, 0.6, 1.0, 0.8)
 MAPPED_COLOUR = (1.0, 0.45, 0.1, 0.9)
@@ -46,8 +47,13 @@ def result_view(scene: bpy.types.Scene) -> ResultView | None:
 
 
 def _map_points(settings, index: int) -> tuple[np.ndarray, np.ndarray]:
+    """Map ``index``'s RoI points and their images (stored in metres), each in the world space of
+    the scene it lies in."""
     data = json.loads(settings.maps[index].map_json)
-    return np.asarray(data.get("roi_points", [])), np.asarray(data.get("mapped_points", []))
+    scene = settings.id_data
+    other = settings.result_scene if settings.result_kind == "SCENE" and settings.result_scene else scene
+    return (points_from_metres(scene, data.get("roi_points", [])),
+            points_from_metres(other, data.get("mapped_points", [])))
 
 
 def build_batches(settings, drawing: Drawing) -> list:

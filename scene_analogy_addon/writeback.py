@@ -54,6 +54,7 @@ from .keyframes import (
     clear_transform_keys,
     key_transform,
 )
+from .units import from_metres
 
 SOURCE_TAG = "scene_analogy_source"
 SUPPORT_TAG = "scene_analogy_support"
@@ -212,16 +213,19 @@ def place_props(maps: Sequence[tuple[int, SceneMap]], reference: RoomExport, tar
     ``target`` and ``reference`` are the exported rooms (each prop's root is an
     object of ``target``); ``depsgraph`` evaluates the reference room. Every
     support surface is read before anything is written; every copy is tagged
-    with its map's index.
+    with its map's index. Poses are found in metres and written in the
+    reference scene's units (``units``).
     """
     core_props = [Prop(a.root, target.get(a.root).matrix_world, target.get(a.root).points) for a in props]
     per_map = place_objects_by_maps([m for _, m in maps], reference.scene, core_props, target)
     supports = {p.support for placements in per_map for p in placements if p.support in reference.assets}
     surfaces = {s: asset_surface(reference.assets[s], depsgraph) for s in supports}
+    to_world = from_metres(depsgraph.scene)
     written = []
     for (index, _), placements in zip(maps, per_map):
         for asset, prop, placement in zip(props, core_props, placements):
-            matrix, warnings = _dropped(prop, placement, surfaces.get(placement.support))
+            metres, warnings = _dropped(prop, placement, surfaces.get(placement.support))
+            matrix = to_world @ metres
             dup = duplicate_asset(bpy.data.objects[asset.root], asset.parts, collection, PLACEMENT, index)
             if placement.support is not None and placement.support in bpy.data.objects:
                 dup[SUPPORT_TAG] = bpy.data.objects[placement.support]

@@ -187,3 +187,23 @@ def test_apply_rejects_unmappable_and_bad_index(tmp_path, files):
 def test_roi_id_escaping():
     assert parse_id_list(r"Desk,Chair\,left,Lamp") == ["Desk", "Chair,left", "Lamp"]
     assert parse_id_list("A") == ["A"]
+
+
+def test_a_scene_in_centimetres_is_named_in_a_warning(tmp_path):
+    from dataclasses import replace
+
+    from core_fixtures import desk_pair
+
+    target, reference, _ = desk_pair()
+    in_cm = replace(reference, objects=tuple(replace(o, points=o.points * 100.0) for o in reference.objects))
+    outputs = {}
+    for name, ref in (("metres", reference), ("centimetres", in_cm)):
+        t, r = write(tmp_path / "t.json", scene_to_json(target)), write(tmp_path / f"{name}.json", scene_to_json(ref))
+        res = run_core("estimate", "--target", t, "--reference", r, "--roi", "Desk,Chair",
+                       "--out", tmp_path / f"{name}.out.json")
+        assert res.returncode == 0, res.stderr
+        outputs[name] = json.loads((tmp_path / f"{name}.out.json").read_text())
+    assert outputs["metres"]["status"] == "mapped"
+    assert not any("measures in metres" in w for w in outputs["metres"]["warnings"])
+    [warning] = [w for w in outputs["centimetres"]["warnings"] if "measures in metres" in w]
+    assert warning.startswith("the objects of the reference 'reference' are ") and "Unit Scale of 0.01" in warning

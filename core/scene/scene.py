@@ -22,6 +22,7 @@ from .sampling import derive_corners
 
 SCENE_FORMAT = "scene-analogy.scene/1"
 MAX_COORDINATE = 1e6   # metres: a larger coordinate is no room (and overflows the estimator's squares)
+METRIC_OBJECT_SIZE = (0.05, 10.0)   # metres: where the middle object's largest side lies in a room
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,26 @@ class Scene:
         """The floor: the lowest corner when corners are known, else the lowest object point."""
         known = self.corners is not None and len(self.corners) > 0
         return floor_height(self.corners if known else self.all_points())
+
+
+def size_warning(scene: Scene, what: str) -> str | None:
+    """A warning when ``scene`` does not look measured in metres, else None.
+
+    The field's radius, the map's accuracy and every distance of the
+    estimator are in metres (paper §3). A room's middle object (by the
+    largest side of its box) is a chair, a table, a bed: 0.3-2 m. Beyond
+    ``METRIC_OBJECT_SIZE`` the coordinates are most likely centimetres or
+    millimetres (or kilometres), and no map will be found.
+    """
+    if not scene.objects:
+        return None
+    size = float(np.median([np.ptp(o.points, axis=0).max() for o in scene.objects]))
+    low, high = METRIC_OBJECT_SIZE
+    if low <= size <= high:
+        return None
+    return (f"the objects of {what} are {size:.3g} m across (the middle one), not the size of furniture: "
+            "the estimator measures in metres; if the coordinates are centimetres, give the scene a Unit "
+            "Scale of 0.01 (Blender: Scene Properties > Units) or convert them to metres")
 
 
 def scene_fingerprint(scene: Scene) -> str:

@@ -28,7 +28,7 @@ RUNTIME_PY = {
     *(f"scene_analogy_addon/{m}.py" for m in (
         "__init__", "analogy", "batch", "compat", "export", "job", "keyframes", "lifecycle", "maplist",
         "panels", "preferences", "preview", "preview_plan", "properties", "results", "rooms",
-        "statusbar", "writeback")),
+        "statusbar", "units", "writeback")),
     *(f"scene_analogy_addon/operators/{m}.py" for m in (
         "__init__", "common", "export_json", "find", "labels", "transfer")),
     *(f"core/{m}.py" for m in ("__init__", "__main__", "errors", "estimator", "folders", "jsonio", "options",
