@@ -314,8 +314,9 @@ def run_batch(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
             "transferred": {"objects": [], "path": []}, "warnings": notes,
         }
         if est.status != "mapped" and (props or agents):
+            why = f" ({'; '.join(notes)})" if notes else ""
             raise _Unmappable(f"no analogy of {', '.join(prepared.roi)} found in the reference "
-                              f"{prepared.reference.label()}: nothing transferred")
+                              f"{prepared.reference.label()}: nothing transferred{why}")
         if est.status == "mapped":
             chosen = resolve_map_selection(flags.maps, len(est.maps))
             require_distinct_places(est.maps, chosen, name=lambda i: f"--map-index {i}")

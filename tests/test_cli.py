@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -206,4 +207,5 @@ def test_a_scene_in_centimetres_is_named_in_a_warning(tmp_path):
     assert outputs["metres"]["status"] == "mapped"
     assert not any("measures in metres" in w for w in outputs["metres"]["warnings"])
     [warning] = [w for w in outputs["centimetres"]["warnings"] if "measures in metres" in w]
-    assert warning.startswith("the objects of the reference 'reference' are ") and "Unit Scale of 0.01" in warning
+    assert re.match(r"the reference 'reference' has objects \d+ m across", warning), warning
+    assert "Unit Scale of 0.01" in warning

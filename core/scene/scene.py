@@ -102,9 +102,9 @@ def size_warning(scene: Scene, what: str) -> str | None:
     low, high = METRIC_OBJECT_SIZE
     if low <= size <= high:
         return None
-    return (f"the objects of {what} are {size:.3g} m across (the middle one), not the size of furniture: "
-            "the estimator measures in metres; if the coordinates are centimetres, give the scene a Unit "
-            "Scale of 0.01 (Blender: Scene Properties > Units) or convert them to metres")
+    return (f"{what} has objects {size:.3g} m across (the middle one): the estimator measures in metres; "
+            "for coordinates in centimetres give the scene a Unit Scale of 0.01 (Blender: Scene Properties "
+            "> Units) or convert them to metres")
 
 
 def scene_fingerprint(scene: Scene) -> str:

@@ -121,3 +121,22 @@ def test_a_reference_scene_in_other_units_gets_props_of_the_same_size_in_metres(
     settings.reference_collection = None
     settings.reference_mode, settings.reference_scene = "SCENE", other
     assert_same(metres, find_and_transfer(installed, rooms.truth))
+
+
+def test_a_centimetre_file_without_its_unit_scale_says_so_when_nothing_is_found(installed, rooms, tmp_path, capsys):
+    import bpy
+
+    in_units(list(bpy.data.objects), bpy.context.scene, CENTIMETRES)
+    bpy.context.scene.unit_settings.scale_length = 1.0                  # the unit forgotten
+    blend = tmp_path / "rooms in centimetres.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    out = tmp_path / "out"
+    out.mkdir()
+    truth = rooms.truth
+    args = ["--input", str(blend), "--target-collection", truth["target_collection"], "--roi", ",".join(truth["roi"]),
+            "--reference-collection", truth["reference_collection"], "--transfer-objects", ",".join(truth["props"]),
+            "--out", str(out / "result.blend"), "--report", str(out / "report.json")]
+    assert installed.module("scene_analogy_addon.batch").main(args) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: no analogy of Desk, Chair found") and "Unit Scale of 0.01" in err[-1], err
+    assert list(out.iterdir()) == []
