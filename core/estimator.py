@@ -37,7 +37,7 @@ from .mapping.scenemap import SceneMap, scene_map_from_json
 from .options import SEED, TOP_K
 from .preset import Preset
 from .scene.keypoints import KeypointScene, build_keypoint_scene, keypoint_key
-from .scene.scene import Scene, resolve_ids, scene_fingerprint, size_warning
+from .scene.scene import Scene, resolve_ids, scene_fingerprint
 
 RESULT_FORMAT = "scene-analogy.result/1"
 
@@ -182,9 +182,7 @@ class Estimator:
         report(0.0, "keypoints")
         kt, warn_t = self.keypoint_scene(target)
         kr, warn_r = self.keypoint_scene(reference)
-        units = [size_warning(s, f"the {what} {s.name!r}" if s.name else f"the {what}")
-                 for s, what in ((target, "target"), (reference, "reference"))]
-        warnings = list(dict.fromkeys(warn_t + warn_r + [w for w in units if w]))
+        warnings = list(dict.fromkeys(warn_t + warn_r))
         if not reference.objects:
             warnings.append("the reference scene has no objects")
         check()

@@ -207,5 +207,5 @@ def test_a_scene_in_centimetres_is_named_in_a_warning(tmp_path):
     assert outputs["metres"]["status"] == "mapped"
     assert not any("measures in metres" in w for w in outputs["metres"]["warnings"])
     [warning] = [w for w in outputs["centimetres"]["warnings"] if "measures in metres" in w]
-    assert re.match(r"the reference 'reference' has objects \d+ m across", warning), warning
+    assert re.match(r"scene 'reference' has objects \d+ m across", warning), warning
     assert "Unit Scale of 0.01" in warning

@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from .labels import OTHER, class_index, labels_json, normalise_label, unknown_label_warnings
 from .sampling import farthest_point_samplings
-from .scene import Scene
+from .scene import Scene, size_warning
 
 
 @dataclass(frozen=True)
@@ -107,15 +107,18 @@ class KeypointScene:
 def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene, list[str]]:
     """Keypoints of every object (FPS to ``budget``) plus the room corners; returns warnings too.
 
-    Unknown labels become "other", with one warning per distinct label.
+    Unknown labels become "other", with one warning per distinct label; a scene
+    not measured in metres gets one too (``size_warning``, from the keypoints'
+    extents: farthest point sampling picks an object's extremes first).
     """
     warnings = unknown_label_warnings((obj.id, obj.label) for obj in scene.objects)
-    pts, classes, owner, labels, rank = [], [], [], [], []
+    pts, classes, owner, labels, rank, sizes = [], [], [], [], [], []
     chosen = farthest_point_samplings([obj.points for obj in scene.objects], budget)
     for i, (obj, picks) in enumerate(zip(scene.objects, chosen)):
         label = normalise_label(obj.label) or OTHER
         kp = obj.points[picks]
         pts.append(kp)
+        sizes.append(float(np.ptp(kp, axis=0).max()))
         classes.append(np.full(len(kp), class_index(label), dtype=np.int64))
         owner.append(np.full(len(kp), i, dtype=np.int64))
         rank.append(np.arange(len(kp), dtype=np.int64))
@@ -127,10 +130,11 @@ def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene,
     kps = KeypointScene(points=np.concatenate(pts), classes=np.concatenate(classes),
                         owner=np.concatenate(owner), object_ids=tuple(scene.ids),
                         labels=tuple(labels), rank=np.concatenate(rank))
-    return kps, warnings
+    units = size_warning(sizes, scene.name)
+    return kps, warnings + ([units] if units else [])
 
 
-KEYPOINTS_VERSION = 1   # of the sampling and of the stored form: cached keypoints of another are never read
+KEYPOINTS_VERSION = 2   # of the sampling, its warnings and the stored form: cached keypoints of another are never read
 
 
 def keypoint_key(scene_digest: str, budget: int) -> str:

@@ -87,22 +87,24 @@ class Scene:
         return floor_height(self.corners if known else self.all_points())
 
 
-def size_warning(scene: Scene, what: str) -> str | None:
-    """A warning when ``scene`` does not look measured in metres, else None.
+def size_warning(sizes: Sequence[float], name: str) -> str | None:
+    """A warning when a scene named ``name`` whose objects measure ``sizes`` (each the
+    largest side of its box) does not look measured in metres, else None.
 
     The field's radius, the map's accuracy and every distance of the
-    estimator are in metres (paper §3). A room's middle object (by the
-    largest side of its box) is a chair, a table, a bed: 0.3-2 m. Beyond
-    ``METRIC_OBJECT_SIZE`` the coordinates are most likely centimetres or
-    millimetres (or kilometres), and no map will be found.
+    estimator are in metres (paper §3). A room's middle object is a chair, a
+    table, a bed: 0.3-2 m. Beyond ``METRIC_OBJECT_SIZE`` the coordinates are
+    most likely centimetres or millimetres (or kilometres), and no map will be
+    found.
     """
-    if not scene.objects:
+    if len(sizes) == 0:
         return None
-    size = float(np.median([np.ptp(o.points, axis=0).max() for o in scene.objects]))
+    size = float(np.median(sizes))
     low, high = METRIC_OBJECT_SIZE
     if low <= size <= high:
         return None
-    return (f"{what} has objects {size:.3g} m across (the middle one): the estimator measures in metres; "
+    scene = f"scene {name!r}" if name else "a scene"
+    return (f"{scene} has objects {size:.3g} m across (the middle one): the estimator measures in metres; "
             "for coordinates in centimetres give the scene a Unit Scale of 0.01 (Blender: Scene Properties "
             "> Units) or convert them to metres")
 
