@@ -39,6 +39,8 @@ from .export import (
     export_room,
     is_result,
     label_text,
+    object_id,
+    object_of,
     own_label,
     room_assets,
 )
@@ -94,8 +96,8 @@ def _labels(export: RoomExport, ids: Sequence[str]) -> set[str]:
 def _roi_objects(selected: Sequence[bpy.types.Object], reference: Room) -> list[bpy.types.Object]:
     if not selected:
         raise BadInput("nothing is selected: select the objects of the region of interest")
-    in_reference = {o.name for o in reference.objects()}
-    stray = [o.name for o in selected if o.name in in_reference]
+    in_reference = {object_id(o) for o in reference.objects()}
+    stray = [o.name for o in selected if object_id(o) in in_reference]
     if stray:
         raise BadInput(f"'{stray[0]}' belongs to the reference {reference.label()}: "
                        "select the region of interest in the other room")
@@ -104,7 +106,7 @@ def _roi_objects(selected: Sequence[bpy.types.Object], reference: Room) -> list[
 
 def _roi_roots(target: RoomExport, selected: Sequence[bpy.types.Object]) -> tuple[list[str], list[str]]:
     """The assets the selection picks (roots, in selection order) and notes on what cannot be mapped."""
-    roots = list(dict.fromkeys(target.root_of(o.name) or o.name for o in selected))
+    roots = list(dict.fromkeys(target.root_of(object_id(o)) or object_id(o) for o in selected))
     roi = [r for r in roots if target.scene.has(r)]
     notes = [str(s) for s in target.skipped if s.name in roots]
     notes += [f"'{n}' skipped: room structure, used for the room corners" for n in target.structure if n in roots]
@@ -130,8 +132,8 @@ def prepare_find(context: bpy.types.Context, selected: Sequence[bpy.types.Object
     settings = context.scene.scene_analogy
     reference = reference_room(context)
     roi_objects = _roi_objects(selected, reference)
-    room = {o.name: o for o in target_objects(context, reference)}
-    room.update({o.name: o for o in roi_objects})
+    room = {object_id(o): o for o in target_objects(context, reference)}
+    room.update({object_id(o): o for o in roi_objects})
     depsgraph = context.evaluated_depsgraph_get()
     target = export_room(list(room.values()), depsgraph, context.scene.name, options.surface_samples,
                          settings.seed, grouping=settings.grouping, progress=_share(progress, 0.0, 0.5))
@@ -150,7 +152,7 @@ def prepare_find(context: bpy.types.Context, selected: Sequence[bpy.types.Object
                        f"of interest ({', '.join(sorted(roi_labels))}); check the labels in the panel")
     request = Request(target.scene, ref.scene, tuple(roi), settings.top_k, settings.seed, options.preset,
                       cache_dir=options.cache_dir)
-    uids = {o.name: o.session_uid for o in (*room.values(), *reference_objects)}
+    uids = {object_id(o): o.session_uid for o in (*room.values(), *reference_objects)}
     return Prepared(request, context.scene.session_uid, reference, reference.block().session_uid,
                     roi, list(room), uids, notes)
 
@@ -196,7 +198,7 @@ def assets_of(objects: Sequence[bpy.types.Object], pool: Sequence[bpy.types.Obje
     by_part = {p: a for a in room_assets(pool, grouping) for p in a.parts}
     found: dict[str, Asset] = {}
     for obj in objects:
-        asset = by_part.get(obj.name) or Asset(obj.name, (obj.name,), own_label(obj))
+        asset = by_part.get(object_id(obj)) or Asset(object_id(obj), (object_id(obj),), own_label(obj))
         found.setdefault(asset.root, asset)
     return list(found.values())
 
@@ -225,12 +227,12 @@ def _export_rooms(context: bpy.types.Context, extra: Sequence[bpy.types.Object],
     room = results.stored_reference(settings)
     depsgraph = context.evaluated_depsgraph_get()
     stored = results.stored_objects(settings, "result_target")
-    pool = list({o.name: o for o in (*stored, *(h for e in extra for h in _hierarchy(e)))}.values())
+    pool = list({object_id(o): o for o in (*stored, *(h for e in extra for h in _hierarchy(e)))}.values())
     moved = assets_of(extra, pool, settings.grouping)
     parts = {p for a in moved for p in a.parts}
-    target = export_room([o for o in stored if o.name not in parts], depsgraph, context.scene.name,
+    target = export_room([o for o in stored if object_id(o) not in parts], depsgraph, context.scene.name,
                          options.surface_samples, settings.seed, grouping=settings.grouping)
-    props = export_room([bpy.data.objects[p] for a in moved for p in a.parts], depsgraph, context.scene.name,
+    props = export_room([object_of(p) for a in moved for p in a.parts], depsgraph, context.scene.name,
                         options.surface_samples, settings.seed, honour_marks=False, grouping=settings.grouping)
     reference = export_room(room.objects(), room.depsgraph(context), room.name,
                             options.surface_samples, settings.seed, grouping=settings.grouping)
@@ -257,7 +259,7 @@ def chosen_maps(settings, maps: Sequence[int] | None = None) -> list[tuple[int, 
 
 def _check_movable(rooms: _Rooms) -> None:
     """Every asset to transfer is outside the reference room and exported; else ``BadInput``."""
-    in_reference = {o.name for o in rooms.room.objects()}
+    in_reference = {object_id(o) for o in rooms.room.objects()}
     for asset in rooms.moved:
         if in_reference & set(asset.parts):
             raise BadInput(f"'{asset.root}' is already in the reference {rooms.room.label()}")
@@ -281,7 +283,7 @@ def transfer_props(context: bpy.types.Context, props: Sequence[bpy.types.Object]
     rooms = _export_rooms(context, props, options)
     _check_movable(rooms)
     collection = results_collection(rooms.room)
-    remove_results(collection, [bpy.data.objects[a.root] for a in rooms.moved], {PLACEMENT})
+    remove_results(collection, [object_of(a.root) for a in rooms.moved], {PLACEMENT})
     return place_props(chosen, rooms.reference, rooms.target, rooms.moved, collection,
                        rooms.room.depsgraph(context))
 
@@ -299,11 +301,11 @@ def transfer_agent(context: bpy.types.Context, agent: bpy.types.Object, mode: st
     rooms = _export_rooms(context, [agent], options)
     _check_movable(rooms)
     [asset] = rooms.moved
-    root = bpy.data.objects[asset.root]
+    root = object_of(asset.root)
     motion = agent_motion(context.scene, root)
     sampled = sample_world_poses(context.scene, root, motion).rescaled(metres_per_unit(context.scene))
     target = rooms.target.without([asset.root])
-    if not any(target.has(o.name) for o in results.stored_objects(settings, "result_roi")):
+    if not any(target.has(object_id(o)) for o in results.stored_objects(settings, "result_roi")):
         raise BadInput("the region of interest of the stored maps is gone from the file")
     walk = AgentPath(tuple(sampled.frames.tolist()), sampled.origins)
     size = Agent.of_points(rooms.target.get(asset.root).points)
@@ -322,6 +324,6 @@ def label_report(context: bpy.types.Context, objects: Sequence[bpy.types.Object]
     settings = context.scene.scene_analogy
     rows = []
     for asset in assets_of(objects, list(context.scene.objects), settings.grouping):
-        text = label_text(bpy.data.objects[asset.root], asset)
+        text = label_text(object_of(asset.root), asset)
         rows.append((asset.root, text, normalise_label(text)))
     return rows

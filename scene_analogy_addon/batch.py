@@ -153,7 +153,7 @@ from ..core import (
     write_json_atomic,
 )
 from . import analogy, job, preferences
-from .export import IGNORE_PROPERTY
+from .export import IGNORE_PROPERTY, object_of
 
 
 class _Parser(argparse.ArgumentParser):
@@ -228,9 +228,10 @@ def check_flags(args: argparse.Namespace) -> Checked:
 def _objects(names: str, what: str) -> list[bpy.types.Object]:
     found = []
     for name in parse_id_list(names):
-        if name not in bpy.data.objects:
+        obj = object_of(name)
+        if obj is None:
             raise BadInput(f"{what}: there is no object named '{name}' in {bpy.data.filepath or 'the file'}")
-        found.append(bpy.data.objects[name])
+        found.append(obj)
     return found
 
 

@@ -100,6 +100,22 @@ class RoomExport:
 # what an object is: structure, labels, flags
 # ----------------------------------------------------------------------------------------
 
+def object_id(obj: bpy.types.Object) -> str:
+    """An object's id in the exported rooms: its name, with its library's when it is linked
+    (``name_full``: a name is unique only within one file, so a linked "Chair" and a local
+    one are two objects; for local objects this is the plain name)."""
+    return obj.name_full
+
+
+def object_of(oid: str) -> bpy.types.Object | None:
+    """The object whose ``object_id`` is ``oid``, else the one named ``oid`` (a name typed by
+    a user, local objects first); None: there is none."""
+    obj = bpy.data.objects.get(oid)
+    if obj is not None and obj.name_full == oid:
+        return obj
+    return next((o for o in bpy.data.objects if o.name_full == oid), obj)
+
+
 def is_result(obj: bpy.types.Object) -> bool:
     """Whether ``obj`` was written by an earlier transfer (never part of a room)."""
     return RESULT_TAG in obj.keys()
@@ -182,8 +198,8 @@ def label_text(obj: bpy.types.Object, asset: Asset | None = None) -> str:
 
 def room_nodes(objects: Sequence[bpy.types.Object]) -> list[Node]:
     """The room's objects as the asset rule sees them (parents outside the room count as none)."""
-    names = {o.name for o in objects}
-    return [Node(o.name, o.parent.name if o.parent is not None and o.parent.name in names else None,
+    ids = {object_id(o) for o in objects}
+    return [Node(object_id(o), object_id(o.parent) if o.parent is not None and object_id(o.parent) in ids else None,
                  own_label(o),
                  separate=bool(user_label(o)) or o.asset_data is not None
                  or (o.instance_type == "COLLECTION" and o.instance_collection is not None),
@@ -322,7 +338,7 @@ def _gather(depsgraph: bpy.types.Depsgraph, root_of: dict[str, str], count: int,
     hidden: dict[str, bool] = {}
     for inst in depsgraph.object_instances:
         original = (inst.parent if inst.is_instance else inst.object).original
-        owner = original.name
+        owner = object_id(original)
         root = root_of.get(owner)
         if root is None:
             continue
@@ -370,7 +386,7 @@ def asset_surface(parts: Sequence[str], depsgraph: bpy.types.Depsgraph) -> tuple
     metres = to_metres(depsgraph.scene)
     verts, tris, offset = [], [], 0
     for inst in depsgraph.object_instances:
-        owner = (inst.parent if inst.is_instance else inst.object).original.name
+        owner = object_id((inst.parent if inst.is_instance else inst.object).original)
         if owner not in wanted or inst.object.type not in SURFACE_TYPES:
             continue
         v, t = _surface_arrays(inst.object, exact=True)
@@ -393,7 +409,7 @@ def _skip_reason(asset: Asset, objects: dict[str, bpy.types.Object], gathered: _
     parts = [objects[p] for p in asset.parts]
     if not any(_has_geometry(p) for p in parts):
         return f"not a mesh ({objects[asset.root].type.lower()})"
-    if not any(p.name in gathered.seen for p in parts):
+    if not any(object_id(p) in gathered.seen for p in parts):
         return "not visible (hidden, or in an excluded collection)"
     return "has no faces"
 
@@ -410,9 +426,9 @@ def export_room(objects: Sequence[bpy.types.Object], depsgraph: bpy.types.Depsgr
     times a second while unique geometries are read, and once at the end.
     """
     objects = [o for o in objects if not is_result(o)]
-    by_name = {o.name: o for o in objects}
+    by_name = {object_id(o): o for o in objects}
     assets = room_assets(objects, grouping)
-    structure = [o for o in objects if is_structure(o) and o.name not in ignore
+    structure = [o for o in objects if is_structure(o) and object_id(o) not in ignore
                  and not (honour_marks and is_ignored(o))]
     skipped: list[Skipped] = []
     kept: list[Asset] = []
@@ -445,4 +461,4 @@ def export_room(objects: Sequence[bpy.types.Object], depsgraph: bpy.types.Depsgr
     if progress is not None:
         progress(1.0, phase)
     return RoomExport(check_scene(Scene(tuple(scene_objects), corners, name), f"room '{name}'"), tuple(skipped),
-                      tuple(o.name for o in structure), {a.root: a.parts for a in assets})
+                      tuple(object_id(o) for o in structure), {a.root: a.parts for a in assets})

@@ -12,7 +12,7 @@ import bpy
 
 from . import results
 from .analogy import label_report
-from .export import is_ignored, user_label
+from .export import is_ignored, object_of, user_label
 from .lifecycle import LIVE
 from .maplist import filter_flags, map_label
 
@@ -93,7 +93,7 @@ class SCENE_ANALOGY_PT_labels(_AnalogyPanel, bpy.types.Panel):
         col = layout.column(align=True)
         rows = label_report(context, selected)
         for name, text, label in rows[:MAX_LABEL_ROWS]:
-            obj = bpy.data.objects[name]
+            obj = object_of(name)
             row = col.row(align=True)
             row.alert = label is None
             used = not is_ignored(obj)

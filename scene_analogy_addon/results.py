@@ -17,6 +17,7 @@ from typing import Sequence
 import bpy
 
 from ..core import BadInput, Estimate, SceneMap, scene_map_from_json
+from .export import object_id
 from .rooms import Room
 
 
@@ -77,8 +78,8 @@ def _require_maps(settings) -> None:
 
 def current_matches(item) -> dict[str, str | None]:
     """A stored map's matches with the objects' current names (None: an outlier or a deleted object)."""
-    return {(m.source.name if m.source is not None else m.source_name):
-            (m.target.name if _alive(m.target) else None) for m in item.matches}
+    return {(object_id(m.source) if m.source is not None else m.source_name):
+            (object_id(m.target) if _alive(m.target) else None) for m in item.matches}
 
 
 def stored_map(settings, index: int) -> SceneMap:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import bpy
 
 from ..core import BadInput
-from .export import RESULT_TAG, is_result
+from .export import RESULT_TAG, is_result, object_id
 
 RESULTS_SUFFIX = "Analogy Results"
 
@@ -133,8 +133,8 @@ def target_objects(context: bpy.types.Context, reference: Room) -> list[bpy.type
         return [o for o in target.all_objects if not is_result(o)]
     excluded = set()
     if reference.kind == "COLLECTION" and reference.scene == context.scene.name:
-        excluded = {o.name for o in reference.root().all_objects}
-    return [o for o in context.scene.objects if o.name not in excluded and not is_result(o)]
+        excluded = {object_id(o) for o in reference.root().all_objects}
+    return [o for o in context.scene.objects if object_id(o) not in excluded and not is_result(o)]
 
 
 def results_collection(room: Room) -> bpy.types.Collection:

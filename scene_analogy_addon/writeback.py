@@ -46,7 +46,7 @@ from ..core import (
     place_objects_by_maps,
     rotation_z,
 )
-from .export import RESULT_TAG, RoomExport, asset_surface
+from .export import RESULT_TAG, RoomExport, asset_surface, object_id, object_of
 from .keyframes import (
     Motion,
     SampledPath,
@@ -129,7 +129,7 @@ def duplicate_asset(root: bpy.types.Object, parts: Sequence[str], collection: bp
     """
     copies: dict[str, bpy.types.Object] = {}
     for name in parts:                       # root first, every parent before its children
-        src = bpy.data.objects[name]
+        src = object_of(name)
         dup = src.copy()
         for key in (RESULT_TAG, SOURCE_TAG, SUPPORT_TAG, PLACE_TAG):
             if key in dup.keys():
@@ -140,7 +140,7 @@ def duplicate_asset(root: bpy.types.Object, parts: Sequence[str], collection: bp
             dup.animation_data_clear()
             _tag(dup, kind, src, place)
         else:
-            dup.parent = copies[src.parent.name]
+            dup.parent = copies[object_id(src.parent)]
             _tag(dup, kind + PART_SUFFIX, root, place)
         collection.objects.link(dup)
         copies[name] = dup
@@ -148,9 +148,9 @@ def duplicate_asset(root: bpy.types.Object, parts: Sequence[str], collection: bp
         for item in (*dup.modifiers, *dup.constraints):
             for attribute in ("object", "target"):
                 pointed = getattr(item, attribute, None)
-                if isinstance(pointed, bpy.types.Object) and pointed.name in copies:
-                    setattr(item, attribute, copies[pointed.name])
-    return copies[root.name]
+                if isinstance(pointed, bpy.types.Object) and object_id(pointed) in copies:
+                    setattr(item, attribute, copies[object_id(pointed)])
+    return copies[object_id(root)]
 
 
 # ----------------------------------------------------------------------------------------
@@ -226,9 +226,10 @@ def place_props(maps: Sequence[tuple[int, SceneMap]], reference: RoomExport, tar
         for asset, prop, placement in zip(props, core_props, placements):
             metres, warnings = _dropped(prop, placement, surfaces.get(placement.support))
             matrix = to_world @ metres
-            dup = duplicate_asset(bpy.data.objects[asset.root], asset.parts, collection, PLACEMENT, index)
-            if placement.support is not None and placement.support in bpy.data.objects:
-                dup[SUPPORT_TAG] = bpy.data.objects[placement.support]
+            dup = duplicate_asset(object_of(asset.root), asset.parts, collection, PLACEMENT, index)
+            support = object_of(placement.support) if placement.support is not None else None
+            if support is not None:
+                dup[SUPPORT_TAG] = support
             dup.matrix_world = Matrix(matrix.tolist())
             written.append(Written(dup.name, asset.root, PLACEMENT, placement.support, index, warnings, matrix))
     return written

@@ -6,6 +6,7 @@ from typing import Iterable
 import bpy
 
 from ...core import BadInput, parse_id_list
+from ..export import object_of
 from ..lifecycle import LIVE
 
 
@@ -22,10 +23,11 @@ class IdleJobPoll:
 
 def objects_named(names: str) -> list[bpy.types.Object]:
     """The objects of a comma-separated list of names ('\\,' for a comma in a name)."""
-    missing = [n for n in parse_id_list(names) if n not in bpy.data.objects]
+    found = [(n, object_of(n)) for n in parse_id_list(names)]
+    missing = [n for n, obj in found if obj is None]
     if missing:
         raise BadInput(f"there is no object named '{missing[0]}'")
-    return [bpy.data.objects[n] for n in parse_id_list(names)]
+    return [obj for _, obj in found]
 
 
 def report_lines(op: bpy.types.Operator, lines: Iterable[str], level: str = "WARNING") -> None:

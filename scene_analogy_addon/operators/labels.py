@@ -6,7 +6,7 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ...core import VOCABULARY
 from .. import analogy
-from ..export import IGNORE_PROPERTY, LABEL_PROPERTY, user_label
+from ..export import IGNORE_PROPERTY, LABEL_PROPERTY, object_of, user_label
 
 
 class SCENE_ANALOGY_OT_suggest_labels(bpy.types.Operator):
@@ -19,7 +19,7 @@ class SCENE_ANALOGY_OT_suggest_labels(bpy.types.Operator):
     def execute(self, context):
         filled = 0
         for name, _, label in analogy.label_report(context, list(context.selected_objects)):
-            obj = bpy.data.objects[name]
+            obj = object_of(name)
             if not user_label(obj) and label:
                 obj[LABEL_PROPERTY] = label
                 filled += 1
@@ -31,7 +31,7 @@ LABEL_ITEMS = [(word, word, f"Label the object '{word}'") for word in VOCABULARY
 
 
 def _object(op: bpy.types.Operator) -> bpy.types.Object | None:
-    obj = bpy.data.objects.get(op.object)
+    obj = object_of(op.object)
     if obj is None:
         op.report({"ERROR"}, f"there is no object named '{op.object}'")
     return obj
