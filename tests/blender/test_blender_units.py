@@ -10,7 +10,7 @@ pytestmark = pytest.mark.blender
 CENTIMETRES = 100.0          # Blender units per metre in the converted files
 
 
-def in_units(objects, scene, per_metre: float) -> None:
+def in_units(installed, objects, scene, per_metre: float) -> None:
     """Rebuild ``objects`` (roots and what they instance) at ``per_metre`` units per metre, and give
     ``scene`` the Unit Scale that says so: the same rooms as an artist working in those units has them.
 
@@ -20,6 +20,7 @@ def in_units(objects, scene, per_metre: float) -> None:
     import bpy
     from mathutils import Matrix
 
+    compat = installed.module("scene_analogy_addon.compat")
     scale, inverse = Matrix.Scale(per_metre, 4), Matrix.Scale(1.0 / per_metre, 4)
     scene.unit_settings.system = "METRIC"
     scene.unit_settings.scale_length = 1.0 / per_metre
@@ -31,22 +32,12 @@ def in_units(objects, scene, per_metre: float) -> None:
     for obj in roots:
         obj.matrix_world = (scale @ obj.matrix_world @ inverse if obj.instance_type == "COLLECTION"
                             else scale @ obj.matrix_world)
-    for action in {o.animation_data.action for o in roots if o.animation_data and o.animation_data.action}:
-        fcurves = installed_fcurves(action)
-        for fc in fcurves:
-            if fc.data_path == "location":
-                for key in fc.keyframe_points:
-                    for point in (key.co, key.handle_left, key.handle_right):
-                        point[1] *= per_metre
+    curves = {fc.as_pointer(): fc for obj in roots for fc in compat.id_fcurves(obj) if fc.data_path == "location"}
+    for fc in curves.values():
+        for key in fc.keyframe_points:
+            for point in (key.co, key.handle_left, key.handle_right):
+                point[1] *= per_metre
     bpy.context.view_layer.update()
-
-
-def installed_fcurves(action):
-    """An action's F-curves on every Blender version (layered actions from 4.4)."""
-    if hasattr(action, "layers") and len(action.layers):
-        return [fc for layer in action.layers for strip in layer.strips
-                for bag in strip.channelbags for fc in bag.fcurves]
-    return list(action.fcurves)
 
 
 def find_and_transfer(installed, truth: dict) -> dict:
@@ -102,7 +93,7 @@ def test_a_file_in_centimetres_maps_and_transfers_as_in_metres(installed, rooms)
 
     metres = find_and_transfer(installed, rooms.truth)
     reopen(rooms)
-    in_units(list(bpy.data.objects), bpy.context.scene, CENTIMETRES)
+    in_units(installed, list(bpy.data.objects), bpy.context.scene, CENTIMETRES)
     assert max(bpy.data.objects["Desk Top"].dimensions) > 50                    # over 1 m, in centimetres
     assert_same(metres, find_and_transfer(installed, rooms.truth))
 
@@ -116,7 +107,7 @@ def test_a_reference_scene_in_other_units_gets_props_of_the_same_size_in_metres(
     other = bpy.data.scenes.new("Room B in centimetres")
     other.collection.children.link(room_b)
     bpy.context.scene.collection.children.unlink(room_b)
-    in_units(list(room_b.all_objects), other, CENTIMETRES)
+    in_units(installed, list(room_b.all_objects), other, CENTIMETRES)
     settings = bpy.context.scene.scene_analogy
     settings.reference_collection = None
     settings.reference_mode, settings.reference_scene = "SCENE", other
@@ -126,7 +117,7 @@ def test_a_reference_scene_in_other_units_gets_props_of_the_same_size_in_metres(
 def test_a_centimetre_file_without_its_unit_scale_says_so_when_nothing_is_found(installed, rooms, tmp_path, capsys):
     import bpy
 
-    in_units(list(bpy.data.objects), bpy.context.scene, CENTIMETRES)
+    in_units(installed, list(bpy.data.objects), bpy.context.scene, CENTIMETRES)
     bpy.context.scene.unit_settings.scale_length = 1.0                  # the unit forgotten
     blend = tmp_path / "rooms in centimetres.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
