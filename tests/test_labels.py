@@ -228,6 +228,17 @@ def test_artist_and_asset_store_names(text, expected):
 
 
 @pytest.mark.parametrize("text, expected", [
+    ("tvstand", "tv stand"), ("trashcan", "trash can"), ("trashcans", "trash can"), ("diningtable", "table"),
+    ("coffeetable", "table"), ("washingmachine", "washer"), ("pottedplant", "plant"), ("officechair", "chair"),
+    ("SM_trashcan_01", "trash can"), ("chair_coffeetable", "table"), ("flowerbed", None), ("tablecloth", None),
+])
+def test_phrases_written_as_one_word(text, expected):
+    """Datasets and exporters that drop spaces and case write "tv stand" as "tvstand": a known
+    phrase of several words written as one names its class; other run-together words do not split."""
+    assert normalise_label(text) == expected
+
+
+@pytest.mark.parametrize("text, expected", [
     # German, with compounds and plurals
     ("Nachttisch", "nightstand"), ("Schreibtisch", "desk"), ("Esstisch", "table"), ("Glastisch", "table"),
     ("Stuhl", "chair"), ("Stühle", "chair"), ("Schreibtischstuhl", "chair"), ("Kleiderschrank", "wardrobe"),

@@ -134,7 +134,7 @@ def build_keypoint_scene(scene: Scene, budget: int = 50) -> tuple[KeypointScene,
     return kps, warnings + ([units] if units else [])
 
 
-KEYPOINTS_VERSION = 2   # of the sampling, its warnings and the stored form: cached keypoints of another are never read
+KEYPOINTS_VERSION = 2   # of the sampling, the labelling rules, the warnings and the stored form: cached keypoints of another are never read
 
 
 def keypoint_key(scene_digest: str, budget: int) -> str:

@@ -222,6 +222,11 @@ _PHRASES: Mapping[str, str] = MappingProxyType({**SYNONYMS, **{v: v for v in VOC
 _KNOWN_WORDS = frozenset(w for phrase in _PHRASES for w in phrase.split())
 _FOREIGN_WORDS = frozenset(w for phrases in TRANSLATIONS.values() for p in phrases for w in p.split())
 _LONGEST_PHRASE = max(len(phrase.split()) for phrase in _PHRASES)
+# Phrases of several words written as one ("tvstand", "trashcan", "diningtable": names converted
+# from datasets and exporters that drop spaces and case): the one word -> the phrase's words.
+_JOINED: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {phrase.replace(" ", ""): tuple(phrase.split()) for phrase in _PHRASES
+     if " " in phrase and phrase.replace(" ", "") not in _KNOWN_WORDS})
 
 # Words that never say what an object is: exporter and asset-store affixes, materials, colours, sizes.
 NOISE_WORDS: frozenset[str] = frozenset({
@@ -384,7 +389,8 @@ def _label_of_words(words: tuple[str, ...]) -> str | None:
     if exact is not None:
         return exact
     heads = tuple(_compound_head(w) for w in singular)
-    return _best_contained_phrase((words, singular, heads))
+    joined = tuple(part for w in singular for part in _JOINED.get(w, (w,)))
+    return _best_contained_phrase((words, singular, heads, joined))
 
 
 @lru_cache(maxsize=4096)
