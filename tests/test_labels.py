@@ -222,6 +222,8 @@ def test_es_plural_only_after_sibilants():
     ("Sofa_LightGrey", "sofa"), ("Table_LightOak", "table"), ("Desk Light", "lamp"), ("OakTable", "table"),
     ("large oak cabinet", "cabinet"), ("Chair_Wood_Black", "chair"), ("Bookshelves_Large", "shelf"),
     ("Chairs_set", "chair"), ("Nightstands", "nightstand"), ("TVStand_Walnut_120x40", "tv stand"),
+    ("Wardrobe_2door", "wardrobe"), ("Cabinet_4Drawers", "cabinet"), ("2_Door_Fridge", "refrigerator"),
+    ("three door wardrobe", "wardrobe"), ("Door_2", "door"), ("Double_Door", "door"),
 ])
 def test_artist_and_asset_store_names(text, expected):
     assert normalise_label(text) == expected

@@ -249,8 +249,10 @@ NOISE_WORDS: frozenset[str] = frozenset({
     "basic", "standard",
 })
 _SHADES = frozenset({"light", "dark"})                # noise before a colour or material: "light grey"
-_SEAT_WORDS = frozenset({"seat", "seats", "seater", "seaters", "sitzer", "place", "places", "plazas",
-                         "posti", "lugares", "zits", "osobowa"})   # after a count: "3seat", "2-Sitzer"
+# Words that after a count describe an object rather than name it: its seats, doors, drawers.
+_COUNTED_WORDS = frozenset({"seat", "seats", "seater", "seaters", "sitzer", "place", "places", "plazas",
+                            "posti", "lugares", "zits", "osobowa",    # "3seat", "2-Sitzer"
+                            "door", "doors", "drawer", "drawers"})    # "Wardrobe_2door", "Cabinet_4Drawers"
 _NUMBER_WORDS = frozenset({"one", "two", "three", "four", "five", "six"})
 
 _CAMEL_BOUNDARY = re.compile(
@@ -296,8 +298,8 @@ def _without_noise(text: str) -> tuple[str, ...]:
         before = words[i - 1] if i > 0 else ""
         counted = before.isdigit() or before in _NUMBER_WORDS
         if (word.isdigit() or word in NOISE_WORDS or (word in _SHADES and after in NOISE_WORDS)
-                or ((word.isdigit() or word in _NUMBER_WORDS) and after in _SEAT_WORDS)
-                or (counted and word in _SEAT_WORDS)):
+                or ((word.isdigit() or word in _NUMBER_WORDS) and after in _COUNTED_WORDS)
+                or (counted and word in _COUNTED_WORDS)):
             continue
         kept.append(word)
     return tuple(kept)
