@@ -63,7 +63,7 @@ def test_cached_rooms_read_back_equal(tmp_path):
         np.testing.assert_array_equal(a.corners, b.corners)
         for x, y in zip(a.objects, b.objects):
             np.testing.assert_array_equal(x.matrix_world, y.matrix_world)
-            np.testing.assert_allclose(x.points, y.points, atol=1e-5)     # stored as float32
+            np.testing.assert_array_equal(x.points, y.points)   # a rebuild serves the stored (float32) points
 
 
 def test_splits_are_deterministic_and_rebuilt_when_stale(tmp_path):

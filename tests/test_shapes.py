@@ -256,7 +256,7 @@ def test_load_caches_catalog_shapes_and_merges_primitives(tmp_path, primitives):
     again = ShapeLibrary.load(tmp_path)
     cached = next(s for s in again.shapes_for("chair") if s.source.startswith("Test.sh3f"))
     original = next(s for s in chairs if s.source.startswith("Test.sh3f"))
-    np.testing.assert_allclose(cached.points, original.points, atol=1e-6)
+    np.testing.assert_array_equal(cached.points, original.points)   # the parse serves the stored points
     assert (cached.creator, cached.license) == (original.creator, original.license)
 
 

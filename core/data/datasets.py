@@ -147,7 +147,10 @@ def load_rooms(split: str, cache_dir: Path | str | None = None, *, sizes: SplitS
                seed: int = 0) -> list[Scene]:
     """The rooms of ``split`` ("train", "val" or "test"), from ``<cache>/rooms/<split>.npz``.
 
-    Built (and cached) when the file is missing or stale. ``cache_dir``
+    Built (and cached) when the file is missing or stale, and then read back:
+    the file keeps points as float32, so the rooms of a rebuild are the ones
+    every later load serves (an evaluation run that rebuilt its rooms scored
+    33 of 1,312 records differently from the runs after it). ``cache_dir``
     defaults to the repository's ``cache/`` folder; without downloads there
     the rooms are procedural with primitive shapes, so this works offline.
     """
@@ -160,6 +163,5 @@ def load_rooms(split: str, cache_dir: Path | str | None = None, *, sizes: SplitS
         rooms, stored = read_rooms(path)
         if stored == provenance:
             return rooms
-    rooms = build_rooms(split, cache_dir, sizes, seed)
-    save_rooms(rooms, path, provenance)
-    return rooms
+    save_rooms(build_rooms(split, cache_dir, sizes, seed), path, provenance)
+    return read_rooms(path)[0]

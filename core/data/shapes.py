@@ -795,7 +795,8 @@ class ShapeLibrary:
         """Sweet Home 3D models from the data cache, merged with primitives where they are few.
 
         Reads ``<cache>/shapes/sh3d.npz`` when present; otherwise parses the
-        catalogs under ``<cache>/sweethome3d/...`` and writes that file. Labels
+        catalogs under ``<cache>/sweethome3d/...``, writes that file and reads it
+        back (float32 points), so a parse gives the shapes every later load gives. Labels
         with fewer than ``MIN_CATALOG_MODELS`` catalog models also get the
         primitives. Without catalogs this is ``primitives()``.
         """
@@ -806,6 +807,7 @@ class ShapeLibrary:
             catalog = [s for p in paths for s in read_sh3d_catalog(p)]
             if catalog:
                 _save_shapes(catalog, cache_dir / SHAPE_CACHE)
+                catalog = _load_shapes(cache_dir / SHAPE_CACHE)
         counts: dict[str, int] = {}
         for s in catalog:
             counts[s.label] = counts.get(s.label, 0) + 1
