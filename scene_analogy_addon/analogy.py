@@ -47,7 +47,7 @@ from .export import (
 from .job import CANCELLED, DONE, ERROR, JobError, Outcome, Request
 from .keyframes import agent_motion, sample_world_poses
 from .rooms import Room, reference_room, results_collection, target_objects
-from .units import metres_per_unit
+from .units import metres_per_unit, points_from_metres
 from .writeback import (
     AGENT,
     PATH_CURVE,
@@ -313,10 +313,12 @@ def transfer_agent(context: bpy.types.Context, agent: bpy.types.Object, mode: st
              for index, scene_map in chosen]
     collection = results_collection(rooms.room)
     remove_results(collection, [root], {AGENT, PATH_CURVE})
-    unit = 1.0 / metres_per_unit(rooms.room.bpy_scene())        # metres -> the reference scene's units
+    reference = rooms.room.bpy_scene()                           # written in its units
+    in_reference = sampled.rescaled(1.0 / metres_per_unit(reference))
     return [w for index, path in moved
-            for w in write_agent(root, asset.parts, motion, sampled.rescaled(unit),
-                                 replace(path, points=path.points * unit), collection, index)]
+            for w in write_agent(root, asset.parts, motion, in_reference,
+                                 replace(path, points=points_from_metres(reference, path.points)),
+                                 collection, index)]
 
 
 def label_report(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> list[tuple[str, str, str | None]]:

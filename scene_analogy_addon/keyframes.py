@@ -34,7 +34,7 @@ from .compat import (  # noqa: F401 - LAYERED_ACTIONS, id_fcurves: re-exported f
     object_fcurves,
     remove_fcurve,
 )
-from .units import metres_per_unit
+from .units import metres_per_unit, scaling
 
 LOCATION_PATHS = frozenset({"location", "delta_location"})
 ROTATION_PATHS = frozenset({"rotation_euler", "rotation_quaternion", "rotation_axis_angle",
@@ -76,9 +76,8 @@ class SampledPath:
 
     def rescaled(self, factor: float) -> "SampledPath":
         """The same motion with lengths times ``factor`` (another length unit, ``units``)."""
-        scaling = np.diag([factor, factor, factor, 1.0])
         return replace(self, origins=self.origins * factor, scale=self.scale * factor,
-                       object_matrix=scaling @ self.object_matrix)
+                       object_matrix=scaling(factor) @ self.object_matrix)
 
 
 # ----------------------------------------------------------------------------------------

@@ -23,14 +23,19 @@ def metres_per_unit(scene: bpy.types.Scene) -> float:
     return 1.0 if units.system == "NONE" else float(units.scale_length)
 
 
+def scaling(factor: float) -> np.ndarray:
+    """(4, 4) uniform scale by ``factor``: one length unit into another."""
+    return np.diag([factor, factor, factor, 1.0])
+
+
 def to_metres(scene: bpy.types.Scene) -> np.ndarray:
-    """(4, 4) from ``scene``'s world space to the estimator's metres (a uniform scale)."""
-    return np.diag([*[metres_per_unit(scene)] * 3, 1.0])
+    """(4, 4) from ``scene``'s world space to the estimator's metres."""
+    return scaling(metres_per_unit(scene))
 
 
 def from_metres(scene: bpy.types.Scene) -> np.ndarray:
     """(4, 4) from the estimator's metres to ``scene``'s world space."""
-    return np.diag([*[1.0 / metres_per_unit(scene)] * 3, 1.0])
+    return scaling(1.0 / metres_per_unit(scene))
 
 
 def points_from_metres(scene: bpy.types.Scene, points: np.ndarray) -> np.ndarray:
