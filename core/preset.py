@@ -65,6 +65,8 @@ class Preset:
     wall_cap: float = 1.0               # metres: farther from a wall is free-standing
     rho_valid: float = 1.0              # validity threshold on the final cost
     tie_tolerance: float = 0.03         # relative cost gap of interchangeable maps that orientation decides
+    arrangement_window: float = 0.1     # relative rank gap of near ties the group's arrangement decides; 0 = off
+    arrangement_margin: float = 0.005   # metres: how much better the arrangement must fit to decide
     reverse_weight: float = 1.0         # final maps ranked by cost + this x the reverse cost; 0 = off
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
     trained: bool = False

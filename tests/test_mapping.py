@@ -144,8 +144,10 @@ def test_maps_do_not_depend_on_the_order_objects_are_listed_in(places):
     theirs = estimator.estimate(reversed_scene(target), reversed_scene(reference), ROI,
                                 top_k=4, places=places)
     assert [m.matches for m in theirs.maps] == [m.matches for m in ours.maps]
+    # the listing changes the order of float sums: the three copies agree within 1e-6 m,
+    # a squashed alternative (cost 0.70 against 0.16, a flat optimum) within 0.2 mm
     for a, b in zip(theirs.maps, ours.maps):
-        assert np.allclose(a.mapped_points, b.mapped_points, atol=1e-4)
+        assert np.allclose(a.mapped_points, b.mapped_points, atol=1e-3)
 
 
 def test_cancel_stops_estimation(estimator, pair):
@@ -786,6 +788,40 @@ def test_reverse_cost_prefers_the_true_motion_to_a_squash_or_a_shift(estimator):
     assert true < 0.5 * reverse.of_map(A, b + np.array([0.3, 0.0, 0.0]), matched)
     assert reverse.of_map(A, b, []) == 0.0
     assert problem.reverse(dataclasses.replace(estimator.preset, reverse_weight=0.0)) is None
+
+
+def test_reverse_cost_reads_the_surroundings_backwards(estimator):
+    """The reference holds two copies of a sofa and its table: one with a lamp and a plant
+    beside it, one alone 8 m away; the target has the sofa and table alone. Read forwards
+    neither map carries any context. Read backwards, the map onto the furnished copy
+    carries a lamp and a plant onto nothing and pays the full context weight, the map onto
+    the lone copy nothing; the final ranking adds that, relative to the better of them.
+    (Walls off: scenes without corners get walls around their objects' convex hull.)"""
+    rng = np.random.default_rng(3)
+    target = Scene(tuple(_lounge("", rng, decoy=False)[:2]), None, "t")
+    alone = [box_object("ref_Sofa2", "sofa", (8.0, 0.0), (2.0, 0.9, 0.8), 0.0, rng),
+             box_object("ref_Table2", "table", (8.0, 1.2), (1.0, 0.6, 0.45), 0.0, rng)]
+    reference = Scene(tuple(_lounge("ref_", rng, decoy=False) + alone), None, "r")
+    problem = _problem(estimator, target, reference, ["Sofa", "Table"])
+    preset = dataclasses.replace(estimator.preset, wall_weight=0.0)    # objects only
+    reverse = problem.reverse(preset)
+    furnished = [problem.reference.index_of(i) for i in ("ref_Sofa", "ref_Table")]
+    lone = [problem.reference.index_of(i) for i in ("ref_Sofa2", "ref_Table2")]
+    A, home, away = np.eye(3), np.zeros(3), np.array([8.0, 0.0, 0.0])
+    forwards = problem.context(preset).penalty(np.stack([A, A]), np.stack([home, away]))
+    np.testing.assert_array_equal(forwards, [0.0, 0.0])
+    assert reverse.context_of_map(A, home, furnished) == pytest.approx(preset.context_weight)
+    assert reverse.context_of_map(A, away, lone) == 0.0
+    assert reverse.context_of_map(A, home, []) == 0.0
+
+    def scene_map(b: np.ndarray) -> SceneMap:
+        return SceneMap(A=A, b=b, control_points=np.zeros((0, 3)), displacements=np.zeros((0, 3)),
+                        cost=0.5, matches={}, roi_points=problem.roi_points,
+                        mapped_points=problem.roi_points + b)
+
+    rank = ranked_costs([scene_map(home), scene_map(away)], [furnished, lone], reverse, 1.0)
+    descriptors = [reverse.of_map(A, home, furnished), reverse.of_map(A, away, lone)]
+    np.testing.assert_allclose(rank - descriptors, [0.5 + preset.context_weight, 0.5])
 
 
 def test_final_maps_are_ranked_with_the_reverse_cost_and_validated_by_their_cost():

@@ -91,6 +91,13 @@ def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
     return u @ vt
 
 
+def orthogonal_part(linear: np.ndarray) -> np.ndarray:
+    """The rotation or reflection closest to a square ``linear`` map, its handedness kept
+    (the orthogonal factor of the polar decomposition, by SVD)."""
+    u, _, vt = np.linalg.svd(linear)
+    return u @ vt
+
+
 def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares rigid fit dst ~ R src + t (Umeyama 1991, no scale, det R = +1); batched.
 

@@ -22,10 +22,11 @@
    (``SceneMap``).
 6. Top-K distinct maps under rho_valid, else "unmappable", in the order of
    ``selection.preferred_order``: full matches first, then the cost plus the
-   map's reverse cost (``ReverseCost``: the matched reference objects carried
-   back onto the RoI), near ties between interchangeable maps (a symmetry of
-   the group apart) by orientation; or, for every analogous place, top-K maps
-   claiming pairwise different reference objects (``places.py``).
+   map's reverse cost (``ReverseCost``: the matched reference objects and their
+   surroundings carried back onto the RoI and its surroundings), near ties
+   between interchangeable maps (a symmetry of the group apart) by
+   orientation; or, for every analogous place, top-K maps claiming pairwise
+   different reference objects (``places.py``).
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
 to the nearest same-label reference keypoint), candidates are ranked with a
@@ -53,10 +54,11 @@ from ..geometry.rigid import planar_rotation, rotation_z, yaw_of
 from ..preset import Preset
 from ..scene.keypoints import KeypointScene
 from ..scene.labels import class_index
+from .arrangement import arrangement_residual
 from .places import choose_places, distinct_places
 from .registration import Counterpart, RegistrationSettings, register_objects
 from .scenemap import SceneMap, tps_fittable
-from .selection import matched_count, preferred_order
+from .selection import ArrangementTies, matched_count, preferred_order
 from .walls import WallTerm
 
 ProgressFn = Callable[[float, str], None]
@@ -715,13 +717,26 @@ class ReverseCost:
     differently sized or arranged instance by squashing the region: read
     backwards, that squash is a stretch that carries the instance off the RoI
     (validation group-level pairs, planar scales of 0.65-0.9 on the wrongly
-    chosen maps). Not in the paper.
+    chosen maps).
+
+    The context is read backwards too (``context_of_map``): the objects around
+    the matched reference objects, carried back by the same inverse, should
+    land on target objects of their labels (``ContextTerm`` with the scenes'
+    roles swapped, walls included). Read forwards only, a copy of the group
+    that stands in open floor with no neighbours, or whose neighbours the
+    target lacks, pays nothing for them; read backwards it pays what the
+    inverse estimate would charge it (validation hard pairs, three draws of
+    100: PCP@0.25 0.804 -> 0.804, 0.809 -> 0.820, 0.820 -> 0.828: two decoy
+    pairs found, two deform pairs worse; group-level Bi-PCP 0.833 -> 0.838,
+    0.821 -> 0.823). Not in the paper.
     """
 
     field: InterpolatedField        # D_tgt, interpolated over the target keypoints
     reference: KeypointScene
     reference_features: KeypointFeatures
     surface: SurfaceTerm | None     # onto P_RoI, the surfaces the keypoints should land on
+    target: KeypointScene           # where the reference's surroundings are carried back to
+    preset: Preset                  # the context term's radius, weight and cap, and the walls'
 
     def of_map(self, A: np.ndarray, b: np.ndarray, matched: list[int]) -> float:
         """Mean reverse cost of the map (A, b) over the keypoints of the ``matched``
@@ -736,15 +751,29 @@ class ReverseCost:
         per_point, _ = cost.per_point(back[None], with_gradient=False)
         return float(per_point.mean())
 
+    def context_of_map(self, A: np.ndarray, b: np.ndarray, matched: list[int]) -> float:
+        """Context penalty of the map (A, b) read backwards: the surroundings of the
+        ``matched`` reference objects carried by the inverse affine map into the target
+        (0 when it matched none)."""
+        if not matched:
+            return 0.0
+        points = self.reference.points[self.reference.rows_of(matched)]
+        term = context_term(self.reference, matched, points, self.target, self.preset)
+        inverse = np.linalg.inv(A)
+        return float(term.penalty(inverse[None], (-inverse @ b)[None])[0])
+
 
 def ranked_costs(maps: list[SceneMap], matches: list[list[int | None]], reverse: "ReverseCost | None",
                  weight: float) -> np.ndarray:
-    """What the final maps are ranked by: their cost plus ``weight`` times the reverse cost."""
+    """What the final maps are ranked by: their cost plus ``weight`` times the reverse cost,
+    its context penalty relative to the best of the most complete maps (as forwards)."""
     cost = np.array([m.cost for m in maps], dtype=float)
-    if reverse is None or weight == 0:
+    if reverse is None or weight == 0 or not maps:
         return cost
-    return cost + weight * np.array([reverse.of_map(m.A, m.b, [j for j in match if j is not None])
-                                     for m, match in zip(maps, matches)])
+    matched = [[j for j in match if j is not None] for match in matches]
+    back = np.array([reverse.of_map(m.A, m.b, j) for m, j in zip(maps, matched)])
+    context = np.array([reverse.context_of_map(m.A, m.b, j) for m, j in zip(maps, matched)])
+    return cost + weight * (back + relative_penalty(context, np.array([len(j) for j in matched])))
 
 
 @dataclass(frozen=True)
@@ -793,15 +822,23 @@ class MapProblem:
         surface = (SurfaceTerm.over(self.roi_points, self.roi_classes, self.roi_classes,
                                     preset.surface_weight, preset.surface_cap)
                    if preset.surface_weight > 0 else None)
-        return ReverseCost(field, self.reference, self.ref_field.features, surface)
+        return ReverseCost(field, self.reference, self.ref_field.features, surface, self.target,
+                           preset)
 
     def context(self, preset: Preset) -> ContextTerm:
-        term = ContextTerm.around(self.target, self.roi, self.reference, preset.context_radius,
-                                  preset.context_weight, preset.context_cap)
-        if preset.wall_weight == 0:
-            return term
-        return replace(term, walls=WallTerm.of(self.target, self.roi_points, self.reference,
-                                               preset.wall_weight, preset.wall_cap))
+        return context_term(self.target, self.roi, self.roi_points, self.reference, preset)
+
+
+def context_term(target: KeypointScene, roi: list[int], roi_points: np.ndarray,
+                 reference: KeypointScene, preset: Preset) -> ContextTerm:
+    """The preset's context term of the RoI objects ``roi`` of ``target`` (keypoints
+    ``roi_points``) against ``reference``, walls included when the preset weighs them."""
+    term = ContextTerm.around(target, roi, reference, preset.context_radius,
+                              preset.context_weight, preset.context_cap)
+    if preset.wall_weight == 0:
+        return term
+    return replace(term, walls=WallTerm.of(target, roi_points, reference,
+                                           preset.wall_weight, preset.wall_cap))
 
 
 def _warped_centroids(problem: MapProblem, cands: Candidates) -> np.ndarray:
@@ -1124,9 +1161,14 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
              if preset.local_steps > 0 else offsets)
     maps = _final_maps(problem, cost_fn, cands, delta, weight, matches, preset)
     rank = ranked_costs(maps, matches, problem.reverse(preset), preset.reverse_weight)
+    # every place ranks its places by rank alone: settling their near ties by the
+    # arrangement lowered validation group-level Bi-PCP (0.895 -> 0.870, 0.791 -> 0.791)
+    ties = (ArrangementTies(arrangement_residuals(problem, maps, matches), preset.arrangement_window,
+                            preset.arrangement_margin)
+            if preset.arrangement_window > 0 and not places else None)
     local = time.perf_counter() - start
     chosen = (distinct_places(maps, top_k, preset.rho_valid, rank) if places
-              else distinct_valid(maps, top_k, preset, problem.roi_classes, rank))
+              else distinct_valid(maps, top_k, preset, problem.roi_classes, rank, ties))
     return EstimatedMaps(chosen, PhaseTimes(affine, refine, local))
 
 
@@ -1164,6 +1206,21 @@ def best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
                for k in keep):
             keep.append(int(c))
     return np.array(keep, dtype=int)
+
+
+def arrangement_residuals(problem: MapProblem, maps: list[SceneMap],
+                          matches: list[list[int | None]]) -> np.ndarray:
+    """(C,) each map's ``arrangement.arrangement_residual``: its matched RoI objects' keypoints
+    against their counterparts' (inf for a map without matches)."""
+    counterpart = {j: Counterpart(problem.reference.points_of(j))
+                   for j in sorted({j for match in matches for j in match if j is not None})}
+    out = np.full(len(maps), np.inf)
+    for c, (m, match) in enumerate(zip(maps, matches)):
+        matched = [(k, j) for k, j in enumerate(match) if j is not None]
+        if matched:
+            out[c] = arrangement_residual([problem.roi_points[problem.roi_owner == k] for k, _ in matched],
+                                          [counterpart[j] for _, j in matched], m.A)
+    return out
 
 
 def _matched(problem: MapProblem, matches: list[list[int | None]]) -> np.ndarray:
@@ -1228,14 +1285,16 @@ def _final_maps(problem: MapProblem, cost_fn: MapCost, cands: Candidates, delta:
 
 
 def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes: np.ndarray,
-                   rank: np.ndarray | None = None) -> list[SceneMap]:
+                   rank: np.ndarray | None = None, ties: ArrangementTies | None = None
+                   ) -> list[SceneMap]:
     """The top-K maps below rho_valid whose mapped RoI points differ from every better one.
 
     Better is ``selection.preferred_order``: full matches first, then ``rank``
     (default: the cost; ``ranked_costs`` adds the reverse cost), near ties
-    between interchangeable maps by orientation. Validity is the cost's alone,
-    the threshold's calibration. ``roi_classes`` (N,) is the class of each RoI
-    point.
+    between interchangeable maps by orientation, and with ``ties`` (one
+    residual per map) near ties by the group's arrangement. Validity is the
+    cost's alone, the threshold's calibration. ``roi_classes`` (N,) is the
+    class of each RoI point.
     """
     rank = np.array([m.cost for m in maps]) if rank is None else np.asarray(rank)
     keep = [i for i, m in enumerate(maps) if m.cost < preset.rho_valid]
@@ -1245,7 +1304,8 @@ def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes
     order = preferred_order(np.array([matched_count(m) for m in valid]),
                             rank[keep], np.stack([m.A for m in valid]),
                             np.stack([m.roi_points @ m.A.T + m.b for m in valid]), roi_classes,
-                            preset.tie_tolerance)
+                            preset.tie_tolerance,
+                            None if ties is None else replace(ties, residual=ties.residual[keep]))
     chosen: list[SceneMap] = []
     for m in (valid[i] for i in order):
         if all(np.mean(np.linalg.norm(m.mapped_points - c.mapped_points, axis=1))

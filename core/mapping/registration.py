@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..geometry.polygon import convex_ring
 from ..geometry.rigid import planar_rotation
@@ -77,14 +78,18 @@ def footprint(points: np.ndarray) -> Footprint:
 
 @dataclass(frozen=True)
 class Counterpart:
-    """A matched reference object's keypoints, with its footprint computed once (every
-    candidate map that matches the object registers onto the same one)."""
+    """A matched reference object's keypoints, with its footprint and nearest-point search
+    built once (every candidate map that matches the object registers onto the same one)."""
 
     points: np.ndarray
 
     @cached_property
     def footprint(self) -> Footprint:
         return footprint(self.points)
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        return cKDTree(self.points)
 
 
 def turned_about_centre(points: np.ndarray, turn: float) -> np.ndarray:

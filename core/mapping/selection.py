@@ -22,8 +22,22 @@ Two rules beyond the paper's "lowest cost":
   not a symmetry of each other, and the cost decides between them however
   close it is: a group that only looks symmetric (two chairs of different
   shapes beside a table) has one right mirror image, proper or not.
+* **Near ties go to the arrangement.** Maps with as many matches whose ranks
+  lie within ``arrangement_window`` (relative) of the preferred one are
+  scored alike by the descriptors and the surroundings, within what the same
+  analogy costs estimated one way or the other. Among them the one whose
+  matched objects one planar similarity fits best (``arrangement``) comes
+  first when it fits better by more than ``arrangement_margin`` metres: the
+  pair of chairs of a dining set that the group was copied from, the mirror
+  image of a desk corner that puts the shelf on the right side. The fit reads
+  the same for a map and its inverse, so the forward and the inverse
+  estimate settle such ties alike (validation group-level pairs, two draws
+  of 40: Bi-PCP@0.25 0.838 -> 0.870 and 0.823 -> 0.856; hard pairs, three
+  draws of 100: 0.804 -> 0.804, 0.820 -> 0.824, 0.828 -> 0.837).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -74,8 +88,18 @@ def interchangeable(a: np.ndarray, b: np.ndarray, classes: np.ndarray) -> bool:
     return True
 
 
+@dataclass(frozen=True)
+class ArrangementTies:
+    """Near ties settled by the arrangement residual (``mapping.arrangement``)."""
+
+    residual: np.ndarray        # (C,) metres, inf for a candidate without matches
+    window: float               # relative rank gap within which candidates are near ties
+    margin: float               # metres by which a better fit must beat the preferred one
+
+
 def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: np.ndarray,
-                    classes: np.ndarray, tie_tolerance: float) -> np.ndarray:
+                    classes: np.ndarray, tie_tolerance: float,
+                    arrangement: ArrangementTies | None = None) -> np.ndarray:
     """Indices of C candidates, most preferred first.
 
     ``count`` (C,) matched objects, ``cost`` (C,) what they are ranked by,
@@ -84,7 +108,9 @@ def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: 
     Repeatedly: among the remaining candidates with the most matches, those
     within ``tie_tolerance`` (relative) of the lowest cost whose image is
     ``interchangeable`` with its image are tied, and the tie goes by
-    ``orientation_key``.
+    ``orientation_key``; then, with ``arrangement``, a remaining candidate with
+    as many matches within its window of that pick whose residual is lower by
+    more than its margin takes the place (the lowest residual).
     """
     remaining = list(np.lexsort((cost, -count)))
     out: list[int] = []
@@ -95,6 +121,19 @@ def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: 
             count[c] == count[head] and cost[c] <= limit
             and interchangeable(images[head], images[c], classes))]
         pick = min(tied, key=lambda c: (orientation_key(A[c]), cost[c]))
+        if arrangement is not None:
+            pick = settled_by_arrangement(pick, remaining, count, cost, arrangement)
         out.append(int(pick))
         remaining.remove(pick)
     return np.array(out, dtype=int)
+
+
+def settled_by_arrangement(pick: int, candidates: list[int], count: np.ndarray, cost: np.ndarray,
+                           ties: ArrangementTies) -> int:
+    """``pick``, or among ``candidates`` with as many matches within the window of its
+    cost the one of lowest residual, when that beats the pick's by more than the margin."""
+    reach = cost[pick] + ties.window * abs(cost[pick])
+    near = [c for c in candidates if count[c] == count[pick] and cost[c] <= reach]
+    best = min(near, key=lambda c: (ties.residual[c], cost[c]))
+    return best if ties.residual[pick] - ties.residual[best] > ties.margin else pick
+

@@ -1,0 +1,97 @@
+"""The group's arrangement residual (mapping/arrangement.py) and the near ties it settles
+(selection.preferred_order)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from core_fixtures import desk_pair
+
+from core.data.synthetic import RigidMotion, desk_group
+from core.estimator import Estimator, roi_keypoints
+from core.mapping.arrangement import arrangement_residual, fitted_similarity
+from core.mapping.coarse_to_fine import MapProblem, arrangement_residuals
+from core.mapping.registration import Counterpart
+from core.mapping.selection import ArrangementTies, preferred_order
+from core.preset import load_preset
+
+MIRROR = np.diag([-1.0, 1.0, 1.0])
+
+
+def residual(parts: list[np.ndarray], counterparts: list[np.ndarray], linear: np.ndarray) -> float:
+    return arrangement_residual(parts, [Counterpart(q) for q in counterparts], linear)
+
+
+@pytest.fixture(scope="module")
+def group() -> list[np.ndarray]:
+    """Desk, chair in front, lamp on one corner: an arrangement with one mirror image."""
+    return [o.points for o in desk_group((0.0, 0.0), 0.0, np.random.default_rng(4))]
+
+
+def test_a_moved_copy_fits_and_its_mirror_image_does_not(group):
+    motion = RigidMotion(0.8, np.array([3.0, -1.0, 0.0]), False)
+    copy = [motion.apply(p) for p in group]
+    assert residual(group, copy, motion.matrix) < 1e-6
+    # the same objects reached with the other handedness: the lamp lands on the wrong side
+    assert residual(group, copy, motion.matrix @ MIRROR) > 0.05
+    mirrored = RigidMotion(0.8, np.array([3.0, -1.0, 0.0]), True)
+    assert residual(group, [mirrored.apply(p) for p in group], mirrored.matrix) < 1e-6
+
+
+def test_the_scale_comes_from_the_centroids_and_a_moved_member_shows(group):
+    """A copy 1.2 times larger fits (a similarity); the group is not shrunk onto itself
+    to bring the points closer; a member moved by 0.3 m costs centimetres."""
+    centre = np.concatenate(group).mean(axis=0)
+    larger = [centre + 1.2 * (p - centre) for p in group]
+    assert residual(group, larger, np.eye(3)) < 1e-6
+    assert fitted_similarity(group, [Counterpart(q) for q in larger], np.eye(3)).s == pytest.approx(1.2)
+    moved = [group[0], group[1] + np.array([0.3, 0.0, 0.0]), group[2]]
+    assert residual(group, moved, np.eye(3)) > 0.03
+    assert residual([], [], np.eye(3)) == np.inf
+
+
+def test_one_object_keeps_the_maps_turn(group):
+    """A single matched object has no centroid pair to turn it: the fit starts from the
+    map's own turn (and refines it on the points)."""
+    motion = RigidMotion(2.0, np.array([1.0, 2.0, 0.0]), False)
+    assert residual(group[:1], [motion.apply(group[0])], motion.matrix) < 1e-6
+
+
+def test_residuals_of_estimated_maps_follow_their_matches():
+    """On the desk pair the best map (mirrored, onto the moved copy) fits to within
+    millimetres; the same map read with its matches swapped between desk and chair,
+    or without matches, does not."""
+    target, reference, motion = desk_pair(0, 1.1, True)
+    estimator = Estimator(load_preset(None))
+    est = estimator.estimate(target, reference, ["Desk", "Chair", "Lamp"], top_k=1)
+    best = est.maps[0]
+    kt, _ = estimator.keypoint_scene(target)
+    kr, _ = estimator.keypoint_scene(reference)
+    roi = [kt.index_of(i) for i in ("Desk", "Chair", "Lamp")]
+    index, owner = roi_keypoints(kt, roi)
+    # the residuals read the RoI keypoints and the reference alone: no features needed
+    problem = MapProblem(kt, kr, roi, kt.points[index], owner, np.zeros((len(index), 1)), None)
+    truth = [kr.index_of("ref_" + i) for i in ("Desk", "Chair", "Lamp")]
+    swapped = [truth[1], truth[0], truth[2]]
+    fit = arrangement_residuals(problem, [best, best, best], [truth, swapped, [None] * 3])
+    assert fit[0] < 0.01 and fit[1] > 0.1 and fit[2] == np.inf
+
+
+def _order(cost, residual, count=(2, 2, 2), window=0.1, margin=0.005):
+    n = len(cost)
+    images = np.stack([np.zeros((4, 3)) + 10.0 * c for c in range(n)])   # no two interchangeable
+    ties = ArrangementTies(np.asarray(residual, float), window, margin)
+    return preferred_order(np.asarray(count), np.asarray(cost, float), np.stack([np.eye(3)] * n),
+                           images, np.zeros(4, dtype=int), 0.03, ties).tolist()
+
+
+def test_near_ties_go_to_the_arrangement():
+    """Within the window the better fit comes first; beyond it, below the margin, or with
+    fewer matches the rank decides."""
+    assert _order([1.0, 1.05, 1.3], [0.10, 0.08, 0.01]) == [1, 0, 2]
+    assert _order([1.0, 1.15, 1.3], [0.10, 0.08, 0.01]) == [0, 1, 2]      # beyond the window
+    assert _order([1.0, 1.05, 1.3], [0.10, 0.097, 0.01]) == [0, 1, 2]     # within the margin
+    assert _order([1.0, 1.05, 1.3], [0.10, 0.08, 0.01], count=(2, 1, 1)) == [0, 1, 2]
+    no_ties = preferred_order(np.array([2, 2]), np.array([1.0, 1.05]), np.stack([np.eye(3)] * 2),
+                              np.stack([np.zeros((4, 3)), np.ones((4, 3)) * 10]),
+                              np.zeros(4, dtype=int), 0.03)
+    assert no_ties.tolist() == [0, 1]
