@@ -25,8 +25,9 @@
    map's reverse cost (``ReverseCost``: the matched reference objects and their
    surroundings carried back onto the RoI and its surroundings), near ties
    between interchangeable maps (a symmetry of the group apart) by
-   orientation; or, for every analogous place, top-K maps claiming pairwise
-   different reference objects (``places.py``).
+   orientation, other near ties by the group's arrangement
+   (``arrangement.py``); or, for every analogous place, top-K maps claiming
+   pairwise different reference objects (``places.py``).
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
 to the nearest same-label reference keypoint), candidates are ranked with a

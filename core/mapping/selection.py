@@ -1,6 +1,6 @@
 """The order in which candidate maps are preferred (supplement A.2's selection, made explicit).
 
-Two rules beyond the paper's "lowest cost":
+Three rules beyond the paper's "lowest cost":
 
 * **Full matches first.** A map that puts every RoI object on a reference
   object of its label comes before any map that leaves members out, whatever
@@ -33,7 +33,9 @@ Two rules beyond the paper's "lowest cost":
   the same for a map and its inverse, so the forward and the inverse
   estimate settle such ties alike (validation group-level pairs, two draws
   of 40: Bi-PCP@0.25 0.838 -> 0.870 and 0.823 -> 0.856; hard pairs, three
-  draws of 100: 0.804 -> 0.804, 0.820 -> 0.824, 0.828 -> 0.837).
+  draws of 100: 0.804 -> 0.804, 0.820 -> 0.824, 0.828 -> 0.837). Plain
+  top-K only: the search for every place (``places.py``) orders its places
+  by rank alone, where the rule did worse on validation.
 """
 from __future__ import annotations
 
