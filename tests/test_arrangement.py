@@ -57,9 +57,9 @@ def test_one_object_keeps_the_maps_turn(group):
 
 
 def test_residuals_of_estimated_maps_follow_their_matches():
-    """On the desk pair the best map (mirrored, onto the moved copy) fits to within
-    millimetres; the same map read with its matches swapped between desk and chair,
-    or without matches, does not."""
+    """On the desk pair (the reference a mirrored, moved copy of the target) the best map's
+    matches fit exactly; the same map read with desk and chair swapped fits 0.3 m off, and
+    without matches not at all."""
     target, reference, motion = desk_pair(0, 1.1, True)
     estimator = Estimator(load_preset(None))
     est = estimator.estimate(target, reference, ["Desk", "Chair", "Lamp"], top_k=1)
@@ -73,7 +73,7 @@ def test_residuals_of_estimated_maps_follow_their_matches():
     truth = [kr.index_of("ref_" + i) for i in ("Desk", "Chair", "Lamp")]
     swapped = [truth[1], truth[0], truth[2]]
     fit = arrangement_residuals(problem, [best, best, best], [truth, swapped, [None] * 3])
-    assert fit[0] < 0.01 and fit[1] > 0.1 and fit[2] == np.inf
+    assert fit[0] < 1e-6 and fit[1] > 0.1 and fit[2] == np.inf
 
 
 def _order(cost, residual, count=(2, 2, 2), window=0.1, margin=0.005):
