@@ -2,6 +2,8 @@
 (selection.preferred_order)."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from core_fixtures import desk_pair
@@ -38,8 +40,8 @@ def test_a_moved_copy_fits_and_its_mirror_image_does_not(group):
 
 
 def test_the_scale_comes_from_the_centroids_and_a_moved_member_shows(group):
-    """A copy 1.2 times larger fits (a similarity); the group is not shrunk onto itself
-    to bring the points closer; a member moved by 0.3 m costs centimetres."""
+    """A copy 1.2 times larger fits (a similarity, its scale the centroids'); a member
+    moved by 0.3 m costs centimetres."""
     centre = np.concatenate(group).mean(axis=0)
     larger = [centre + 1.2 * (p - centre) for p in group]
     assert residual(group, larger, np.eye(3)) < 1e-6
@@ -76,22 +78,43 @@ def test_residuals_of_estimated_maps_follow_their_matches():
     assert fit[0] < 1e-6 and fit[1] > 0.1 and fit[2] == np.inf
 
 
-def _order(cost, residual, count=(2, 2, 2), window=0.1, margin=0.005):
+def _order(cost, residual, count=(2, 2, 2), window=0.1, margin=0.005, ties=True):
     n = len(cost)
     images = np.stack([np.zeros((4, 3)) + 10.0 * c for c in range(n)])   # no two interchangeable
-    ties = ArrangementTies(np.asarray(residual, float), window, margin)
+    arrangement = ArrangementTies(np.asarray(residual, float), window, margin) if ties else None
     return preferred_order(np.asarray(count), np.asarray(cost, float), np.stack([np.eye(3)] * n),
-                           images, np.zeros(4, dtype=int), 0.03, ties).tolist()
+                           images, np.zeros(4, dtype=int), 0.03, arrangement).tolist()
 
 
 def test_near_ties_go_to_the_arrangement():
-    """Within the window the better fit comes first; beyond it, below the margin, or with
-    fewer matches the rank decides."""
-    assert _order([1.0, 1.05, 1.3], [0.10, 0.08, 0.01]) == [1, 0, 2]
-    assert _order([1.0, 1.15, 1.3], [0.10, 0.08, 0.01]) == [0, 1, 2]      # beyond the window
-    assert _order([1.0, 1.05, 1.3], [0.10, 0.097, 0.01]) == [0, 1, 2]     # within the margin
-    assert _order([1.0, 1.05, 1.3], [0.10, 0.08, 0.01], count=(2, 1, 1)) == [0, 1, 2]
-    no_ties = preferred_order(np.array([2, 2]), np.array([1.0, 1.05]), np.stack([np.eye(3)] * 2),
-                              np.stack([np.zeros((4, 3)), np.ones((4, 3)) * 10]),
-                              np.zeros(4, dtype=int), 0.03)
-    assert no_ties.tolist() == [0, 1]
+    """Within the window (relative to the cost) the better fit comes first; beyond it,
+    below the margin, with fewer matches or without the rule the rank decides; a map
+    without matches (inf) never takes the place of one with them."""
+    assert _order([10.0, 10.5, 13.0], [0.10, 0.08, 0.01]) == [1, 0, 2]
+    assert _order([10.0, 11.5, 13.0], [0.10, 0.08, 0.01]) == [0, 1, 2]      # beyond the window
+    assert _order([10.0, 10.5, 13.0], [0.10, 0.097, 0.01]) == [0, 1, 2]     # within the margin
+    assert _order([10.0, 10.5, 13.0], [0.10, 0.08, 0.01], count=(2, 1, 1)) == [0, 1, 2]
+    assert _order([10.0, 10.5, 13.0], [0.10, 0.08, 0.01], ties=False) == [0, 1, 2]
+    assert _order([10.0, 10.5], [0.10, np.inf], count=(2, 2)) == [0, 1]
+    assert _order([10.0, 10.5], [np.inf, np.inf], count=(2, 2)) == [0, 1]
+
+
+def test_plain_top_k_settles_ties_by_the_arrangement_and_every_place_does_not(monkeypatch):
+    """The wiring of estimate_maps: the residuals are computed for plain top-K with the
+    rule on, and for neither every place nor a preset that switches it off."""
+    import core.mapping.coarse_to_fine as ctf
+    target, reference, _ = desk_pair(0, 1.1, True)
+    calls = []
+
+    def counted(*args):
+        calls.append(1)
+        return arrangement_residuals(*args)
+
+    monkeypatch.setattr(ctf, "arrangement_residuals", counted)
+    roi = ["Desk", "Chair", "Lamp"]
+    preset = load_preset(None)
+    Estimator(preset).estimate(target, reference, roi, top_k=2)
+    assert len(calls) == 1
+    Estimator(preset).estimate(target, reference, roi, top_k=2, places=True)
+    Estimator(dataclasses.replace(preset, arrangement_window=0.0)).estimate(target, reference, roi)
+    assert len(calls) == 1

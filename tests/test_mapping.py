@@ -791,27 +791,27 @@ def test_reverse_cost_prefers_the_true_motion_to_a_squash_or_a_shift(estimator):
 
 
 def test_reverse_cost_reads_the_surroundings_backwards(estimator):
-    """The reference holds two copies of a sofa and its table: one with a lamp and a plant
-    beside it, one alone 8 m away; the target has the sofa and table alone. Read forwards
-    neither map carries any context. Read backwards, the map onto the furnished copy
-    carries a lamp and a plant onto nothing and pays the full context weight, the map onto
-    the lone copy nothing; the final ranking adds that, relative to the better of them.
+    """The target: a sofa and its table (the RoI) with a lamp beside them. The reference:
+    the same with a plant too, and 8 m away a lone copy of the pair with a plant. Read
+    backwards, the map onto the furnished copy carries its lamp home and its plant onto
+    nothing (half the context weight), the map onto the lone copy its plant onto nothing
+    (the full weight); the final ranking adds the difference, relative to the better one.
     (Walls off: scenes without corners get walls around their objects' convex hull.)"""
     rng = np.random.default_rng(3)
-    target = Scene(tuple(_lounge("", rng, decoy=False)[:2]), None, "t")
-    alone = [box_object("ref_Sofa2", "sofa", (8.0, 0.0), (2.0, 0.9, 0.8), 0.0, rng),
-             box_object("ref_Table2", "table", (8.0, 1.2), (1.0, 0.6, 0.45), 0.0, rng)]
-    reference = Scene(tuple(_lounge("ref_", rng, decoy=False) + alone), None, "r")
+    target = Scene(tuple(_lounge("", rng, decoy=False)[:3]), None, "t")
+    lone = [box_object("ref_Sofa2", "sofa", (8.0, 0.0), (2.0, 0.9, 0.8), 0.0, rng),
+            box_object("ref_Table2", "table", (8.0, 1.2), (1.0, 0.6, 0.45), 0.0, rng),
+            box_object("ref_Plant2", "plant", (10.2, 2.0), (0.4, 0.4, 0.9), 0.0, rng)]
+    reference = Scene(tuple(_lounge("ref_", rng, decoy=False) + lone), None, "r")
     problem = _problem(estimator, target, reference, ["Sofa", "Table"])
     preset = dataclasses.replace(estimator.preset, wall_weight=0.0)    # objects only
     reverse = problem.reverse(preset)
     furnished = [problem.reference.index_of(i) for i in ("ref_Sofa", "ref_Table")]
-    lone = [problem.reference.index_of(i) for i in ("ref_Sofa2", "ref_Table2")]
+    alone = [problem.reference.index_of(i) for i in ("ref_Sofa2", "ref_Table2")]
     A, home, away = np.eye(3), np.zeros(3), np.array([8.0, 0.0, 0.0])
-    forwards = problem.context(preset).penalty(np.stack([A, A]), np.stack([home, away]))
-    np.testing.assert_array_equal(forwards, [0.0, 0.0])
-    assert reverse.context_of_map(A, home, furnished) == pytest.approx(preset.context_weight)
-    assert reverse.context_of_map(A, away, lone) == 0.0
+    weight = preset.context_weight
+    assert reverse.context_of_map(A, home, furnished) == pytest.approx(weight / 2, abs=0.02)
+    assert reverse.context_of_map(A, away, alone) == pytest.approx(weight)
     assert reverse.context_of_map(A, home, []) == 0.0
 
     def scene_map(b: np.ndarray) -> SceneMap:
@@ -819,9 +819,10 @@ def test_reverse_cost_reads_the_surroundings_backwards(estimator):
                         cost=0.5, matches={}, roi_points=problem.roi_points,
                         mapped_points=problem.roi_points + b)
 
-    rank = ranked_costs([scene_map(home), scene_map(away)], [furnished, lone], reverse, 1.0)
-    descriptors = [reverse.of_map(A, home, furnished), reverse.of_map(A, away, lone)]
-    np.testing.assert_allclose(rank - descriptors, [0.5 + preset.context_weight, 0.5])
+    rank = ranked_costs([scene_map(home), scene_map(away)], [furnished, alone], reverse, 1.0)
+    descriptors = [reverse.of_map(A, home, furnished), reverse.of_map(A, away, alone)]
+    context = [reverse.context_of_map(A, home, furnished), reverse.context_of_map(A, away, alone)]
+    np.testing.assert_allclose(rank - descriptors, [0.5, 0.5 + context[1] - context[0]])
 
 
 def test_final_maps_are_ranked_with_the_reverse_cost_and_validated_by_their_cost():

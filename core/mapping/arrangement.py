@@ -8,14 +8,16 @@ a group moved into another room say nothing there, and the cost of one
 analogy estimated one way and the other differs by several per cent (the
 bijectivity metric, paper §4.1: the forward and the inverse estimate must
 settle such near ties alike). The arrangement residual reads the same either
-way: one planar similarity of the map's handedness is fitted to the matched
-objects (Umeyama on their centroids; the scale stays the one found there, so
-the fit cannot shrink the group onto itself), refined on their points by a
-few nearest-point iterations (turn and translation), and the residual is the
-mean over the matched objects of the symmetric mean nearest-point distance
-to the counterpart. The rigid label matcher ranks every hypothesis by such a
-fit (``evaluate.baselines``); here it only settles near ties
-(``selection.preferred_order``). Not in the paper.
+way, up to the scale (it is measured in the counterpart's frame): one planar
+similarity of the map's handedness is fitted to the matched objects (Umeyama
+on their centroids; the scale stays the one found there, so the fit cannot
+shrink the group onto itself; a single object keeps scale 1 and starts from
+the map's turn), refined on their points by a few nearest-point iterations
+(turn and translation), and the residual is the mean over the matched
+objects of the symmetric mean nearest-point distance to the counterpart. The
+rigid label matcher ranks every hypothesis by a similar fit (a similarity on
+the centroids, then the same-label distance; ``evaluate.baselines``); here
+it only settles near ties (``selection.preferred_order``). Not in the paper.
 """
 from __future__ import annotations
 

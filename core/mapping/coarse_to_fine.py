@@ -723,7 +723,7 @@ class ReverseCost:
     The context is read backwards too (``context_of_map``): the objects around
     the matched reference objects, carried back by the same inverse, should
     land on target objects of their labels (``ContextTerm`` with the scenes'
-    roles swapped, walls included). Read forwards only, a copy of the group
+    roles swapped, walls included when the preset weighs them). Read forwards only, a copy of the group
     that stands in open floor with no neighbours, or whose neighbours the
     target lacks, pays nothing for them; read backwards it pays what the
     inverse estimate would charge it (validation hard pairs, three draws of
@@ -1213,15 +1213,20 @@ def arrangement_residuals(problem: MapProblem, maps: list[SceneMap],
                           matches: list[list[int | None]]) -> np.ndarray:
     """(C,) each map's ``arrangement.arrangement_residual``: its matched RoI objects' keypoints
     against their counterparts' (inf for a map without matches)."""
-    counterpart = {j: Counterpart(problem.reference.points_of(j))
-                   for j in sorted({j for match in matches for j in match if j is not None})}
+    counterpart = _counterparts(problem, matches)
     out = np.full(len(maps), np.inf)
     for c, (m, match) in enumerate(zip(maps, matches)):
         matched = [(k, j) for k, j in enumerate(match) if j is not None]
         if matched:
             out[c] = arrangement_residual([problem.roi_points[problem.roi_owner == k] for k, _ in matched],
                                           [counterpart[j] for _, j in matched], m.A)
-    return out
+    return np.where(np.isnan(out), np.inf, out)
+
+
+def _counterparts(problem: MapProblem, matches: list[list[int | None]]) -> dict[int, Counterpart]:
+    """The reference objects any candidate matched, each as one ``Counterpart``."""
+    matched = {j for match in matches for j in match if j is not None}
+    return {j: Counterpart(problem.reference.points_of(j)) for j in sorted(matched)}
 
 
 def _matched(problem: MapProblem, matches: list[list[int | None]]) -> np.ndarray:
@@ -1235,8 +1240,7 @@ def _registered(problem: MapProblem, mapped: np.ndarray, matches: list[list[int 
     """Each candidate's mapped RoI points (C, N, 3), every matched object registered onto
     its counterpart's keypoints (``registration.register_objects``)."""
     settings = RegistrationSettings(scale_range=preset.register_scale_range)
-    matched = {j for match in matches for j in match if j is not None}
-    counterpart = {j: Counterpart(problem.reference.points_of(j)) for j in sorted(matched)}
+    counterpart = _counterparts(problem, matches)
     out = np.empty_like(mapped)
     for c, match in enumerate(matches):
         out[c] = register_objects(mapped[c], problem.roi_owner,

@@ -94,7 +94,7 @@ def interchangeable(a: np.ndarray, b: np.ndarray, classes: np.ndarray) -> bool:
 class ArrangementTies:
     """Near ties settled by the arrangement residual (``mapping.arrangement``)."""
 
-    residual: np.ndarray        # (C,) metres, inf for a candidate without matches
+    residual: np.ndarray        # (C,) metres, inf for a candidate without matches (never nan)
     window: float               # relative rank gap within which candidates are near ties
     margin: float               # metres by which a better fit must beat the preferred one
 
@@ -135,7 +135,8 @@ def settled_by_arrangement(pick: int, candidates: list[int], count: np.ndarray, 
     """``pick``, or among ``candidates`` with as many matches within the window of its
     cost the one of lowest residual, when that beats the pick's by more than the margin."""
     reach = cost[pick] + ties.window * abs(cost[pick])
-    near = [c for c in candidates if count[c] == count[pick] and cost[c] <= reach]
+    near = [pick] + [c for c in candidates
+                     if c != pick and count[c] == count[pick] and cost[c] <= reach]
     best = min(near, key=lambda c: (ties.residual[c], cost[c]))
-    return best if ties.residual[pick] - ties.residual[best] > ties.margin else pick
+    return best if ties.residual[best] < ties.residual[pick] - ties.margin else pick
 
