@@ -199,8 +199,12 @@ def label_text(obj: bpy.types.Object, asset: Asset | None = None) -> str:
 def room_nodes(objects: Sequence[bpy.types.Object]) -> list[Node]:
     """The room's objects as the asset rule sees them (parents outside the room count as none)."""
     ids = {object_id(o) for o in objects}
-    return [Node(object_id(o), object_id(o.parent) if o.parent is not None and object_id(o.parent) in ids else None,
-                 own_label(o),
+
+    def parent_in_room(o: bpy.types.Object) -> str | None:
+        parent = None if o.parent is None else object_id(o.parent)
+        return parent if parent in ids else None
+
+    return [Node(object_id(o), parent_in_room(o), own_label(o),
                  separate=bool(user_label(o)) or o.asset_data is not None
                  or (o.instance_type == "COLLECTION" and o.instance_collection is not None),
                  structure=is_structure(o),

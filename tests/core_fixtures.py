@@ -15,6 +15,8 @@ from core.data.synthetic import (
     moved_copy,
     random_room,
 )
+from core.estimator import Estimator, roi_keypoints
+from core.mapping.coarse_to_fine import InterpolatedField, MapProblem
 from core.scene.scene import Scene, SceneObject
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,3 +71,16 @@ def office_pair(seed: int = 0) -> tuple[Scene, Scene, list[RigidMotion]]:
         objects += [SceneObject(f"{o.id} {k}", o.label, motion.apply(o.points)) for o in group]
     objects.append(box_object("Office Sofa", "sofa", (5.5, 4.5), (2.0, 0.9, 0.8), 0.3, rng))
     return Scene(tuple(group + far), None, "study"), Scene(tuple(objects), None, "office"), motions
+
+
+def map_problem(estimator: Estimator, target: Scene, reference: Scene, roi_ids: list[str]) -> MapProblem:
+    """The map estimation's problem for the RoI objects ``roi_ids``, features computed as the
+    estimator computes them."""
+    kt, _ = estimator.keypoint_scene(target)
+    kr, _ = estimator.keypoint_scene(reference)
+    roi = [kt.index_of(i) for i in roi_ids]
+    index, owner = roi_keypoints(kt, roi)
+    field = InterpolatedField.over(kr, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
+                                   estimator.preset.idw_softening)
+    features = estimator.keypoint_features(kt)
+    return MapProblem(kt, kr, roi, kt.points[index], owner, features.take(index), field, features)

@@ -6,12 +6,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-from core_fixtures import desk_pair
+from core_fixtures import desk_pair, map_problem
 
+import core.mapping.coarse_to_fine as ctf
 from core.data.synthetic import RigidMotion, desk_group
-from core.estimator import Estimator, roi_keypoints
+from core.estimator import Estimator
 from core.mapping.arrangement import arrangement_residual, fitted_similarity
-from core.mapping.coarse_to_fine import MapProblem, arrangement_residuals
+from core.mapping.coarse_to_fine import arrangement_residuals
 from core.mapping.registration import Counterpart
 from core.mapping.selection import ArrangementTies, preferred_order
 from core.preset import load_preset
@@ -62,17 +63,11 @@ def test_residuals_of_estimated_maps_follow_their_matches():
     """On the desk pair (the reference a mirrored, moved copy of the target) the best map's
     matches fit exactly; the same map read with desk and chair swapped fits 0.3 m off, and
     without matches not at all."""
-    target, reference, motion = desk_pair(0, 1.1, True)
+    target, reference, _ = desk_pair(0, 1.1, True)
     estimator = Estimator(load_preset(None))
-    est = estimator.estimate(target, reference, ["Desk", "Chair", "Lamp"], top_k=1)
-    best = est.maps[0]
-    kt, _ = estimator.keypoint_scene(target)
-    kr, _ = estimator.keypoint_scene(reference)
-    roi = [kt.index_of(i) for i in ("Desk", "Chair", "Lamp")]
-    index, owner = roi_keypoints(kt, roi)
-    # the residuals read the RoI keypoints and the reference alone: no features needed
-    problem = MapProblem(kt, kr, roi, kt.points[index], owner, np.zeros((len(index), 1)), None)
-    truth = [kr.index_of("ref_" + i) for i in ("Desk", "Chair", "Lamp")]
+    best = estimator.estimate(target, reference, ["Desk", "Chair", "Lamp"], top_k=1).maps[0]
+    problem = map_problem(estimator, target, reference, ["Desk", "Chair", "Lamp"])
+    truth = [problem.reference.index_of("ref_" + i) for i in ("Desk", "Chair", "Lamp")]
     swapped = [truth[1], truth[0], truth[2]]
     fit = arrangement_residuals(problem, [best, best, best], [truth, swapped, [None] * 3])
     assert fit[0] < 1e-6 and fit[1] > 0.1 and fit[2] == np.inf
@@ -102,7 +97,6 @@ def test_near_ties_go_to_the_arrangement():
 def test_plain_top_k_settles_ties_by_the_arrangement_and_every_place_does_not(monkeypatch):
     """The wiring of estimate_maps: the residuals are computed for plain top-K with the
     rule on, and for neither every place nor a preset that switches it off."""
-    import core.mapping.coarse_to_fine as ctf
     target, reference, _ = desk_pair(0, 1.1, True)
     calls = []
 

@@ -5,11 +5,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from core_fixtures import desk_pair, office_pair
+from core_fixtures import desk_pair, map_problem, office_pair
 
 from core.bench.fixture import fixture as bench_fixture
 from core.data.synthetic import RigidMotion, box_object, moved_copy, random_room
-from core.estimator import Cancelled, Estimator, roi_keypoints
+from core.estimator import Cancelled, Estimator
 from core.field.descriptor import DescriptorField, FieldConfig
 from core.field.keypoint_features import KeypointFeatures
 from core.geometry.rigid import rotation_z
@@ -23,7 +23,6 @@ from core.mapping.coarse_to_fine import (
     EstimatedMaps,
     InterpolatedField,
     MapCost,
-    MapProblem,
     PhaseTimes,
     SurfaceTerm,
     affine_matrix,
@@ -681,21 +680,10 @@ def test_timings_come_back_with_the_maps(estimator, pair):
 
 def test_estimate_maps_returns_its_phase_times(estimator, pair):
     target, reference, _ = pair
-    problem = _problem(estimator, target, reference, ROI)
+    problem = map_problem(estimator, target, reference, ROI)
     out = estimate_maps(problem, estimator.preset, 1, lambda f, phase: None, lambda: None)
     assert isinstance(out, EstimatedMaps) and isinstance(out.times, PhaseTimes)
     assert len(out.maps) == 1 and min(out.times.affine, out.times.refine, out.times.local) > 0
-
-
-def _problem(estimator: Estimator, target: Scene, reference: Scene, roi_ids: list[str]) -> MapProblem:
-    kt, _ = estimator.keypoint_scene(target)
-    kr, _ = estimator.keypoint_scene(reference)
-    roi = [kt.index_of(i) for i in roi_ids]
-    index, owner = roi_keypoints(kt, roi)
-    field = InterpolatedField.over(kr, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
-                                   estimator.preset.idw_softening)
-    features = estimator.keypoint_features(kt)
-    return MapProblem(kt, kr, roi, kt.points[index], owner, features.take(index), field, features)
 
 
 def test_screening_keeps_the_best_coarse_candidates_of_a_large_pool():
@@ -704,7 +692,7 @@ def test_screening_keeps_the_best_coarse_candidates_of_a_large_pool():
     estimator = Estimator(load_preset(None))
     preset = estimator.preset
     target, reference = bench_fixture(300)
-    problem = _problem(estimator, target, reference, ROI)
+    problem = map_problem(estimator, target, reference, ROI)
     cost_fn, context = problem.cost(preset), problem.context(preset)
     pool = affine_pool(problem.target, problem.roi, problem.reference, preset)
     pool = pool.take(np.flatnonzero(could_host(problem, pool, preset)))
@@ -775,7 +763,7 @@ def test_reverse_cost_prefers_the_true_motion_to_a_squash_or_a_shift(estimator):
     """Read backwards, the true motion carries the matched reference objects onto the RoI;
     the same motion squashed by 0.7 about the group (or shifted by 0.3 m) does not."""
     target, reference, motion = desk_pair(0, 1.1, True)
-    problem = _problem(estimator, target, reference, ROI)
+    problem = map_problem(estimator, target, reference, ROI)
     reverse = problem.reverse(estimator.preset)
     matched = [problem.reference.index_of("ref_" + k) for k in ROI]
     A, b = motion.matrix, motion.translation
@@ -803,7 +791,7 @@ def test_reverse_cost_reads_the_surroundings_backwards(estimator):
             box_object("ref_Table2", "table", (8.0, 1.2), (1.0, 0.6, 0.45), 0.0, rng),
             box_object("ref_Plant2", "plant", (10.2, 2.0), (0.4, 0.4, 0.9), 0.0, rng)]
     reference = Scene(tuple(_lounge("ref_", rng, decoy=False) + lone), None, "r")
-    problem = _problem(estimator, target, reference, ["Sofa", "Table"])
+    problem = map_problem(estimator, target, reference, ["Sofa", "Table"])
     preset = dataclasses.replace(estimator.preset, wall_weight=0.0)    # objects only
     reverse = problem.reverse(preset)
     furnished = [problem.reference.index_of(i) for i in ("ref_Sofa", "ref_Table")]
