@@ -429,10 +429,11 @@ def default_estimator():
     return Estimator(load_preset())
 
 
+@pytest.mark.parametrize("places", [False, True])
 @pytest.mark.parametrize("mirror", [True, False])
-def test_full_match_of_a_mirrored_or_rotated_group_wins(default_estimator, mirror):
+def test_full_match_of_a_mirrored_or_rotated_group_wins(default_estimator, mirror, places):
     target, reference, motion = _corner_pair(mirror)
-    best = default_estimator.estimate(target, reference, CORNER, top_k=3).maps[0]
+    best = default_estimator.estimate(target, reference, CORNER, top_k=3, places=places).maps[0]
     assert best.matches == {k: "ref_" + k for k in CORNER}
     assert (np.linalg.det(best.A) < 0) == mirror
     desk_and_chair = best.roi_points[:100]          # same shapes: the truth is the motion

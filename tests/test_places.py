@@ -50,6 +50,13 @@ def test_distinct_places_keeps_the_cheapest_map_of_each_place_under_the_threshol
     assert [m.cost for m in distinct_places(maps, top_k=2, rho_valid=1.0)] == [0.1, 0.5]
 
 
+def test_distinct_places_put_a_full_match_before_a_cheaper_partial_one():
+    partial, full = a_map(0.2, Desk="D0", Chair=None), a_map(0.6, Desk="D1", Chair="C1")
+    assert distinct_places([partial, full], top_k=5, rho_valid=1.0) == [full, partial]
+    assert distinct_places([partial, full], top_k=1, rho_valid=1.0) == [full]
+    assert distinct_places([partial, full], top_k=5, rho_valid=0.5) == [partial]
+
+
 def test_conflicting_selection_is_refused_with_both_maps_and_the_shared_object():
     maps = [a_map(0.1, Desk="D0", Chair="C0"), a_map(0.2, Desk="D1"), a_map(0.3, Desk="D0", Chair="C0")]
     assert claim_conflicts(maps, [0, 1, 2])[0].objects == ("C0", "D0")

@@ -27,7 +27,7 @@
    between interchangeable maps (a symmetry of the group apart) by
    orientation, other near ties by the group's arrangement
    (``arrangement.py``); or, for every analogous place, top-K maps claiming
-   pairwise different reference objects (``places.py``).
+   pairwise different reference objects, full matches first (``places.py``).
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
 to the nearest same-label reference keypoint), candidates are ranked with a
@@ -1028,17 +1028,19 @@ def _select_places(problem: MapProblem, cands: Candidates, preset: Preset, top_k
     return cands.take(index), _point_weight(problem, inl[index]), place
 
 
-def _best_per_place(cands: Candidates, place: np.ndarray, preset: Preset) -> np.ndarray:
-    """Indices of the refined candidate of each place with the lowest rank, if under rho_valid.
+def _best_per_place(cands: Candidates, place: np.ndarray, count: np.ndarray, preset: Preset
+                    ) -> np.ndarray:
+    """Indices of the refined candidate of each place, full matches first then the lowest
+    rank (``count`` (C,) matched RoI objects), if under rho_valid; places in that order.
 
     When no place has one, the best candidate overall goes on (the local stage
     may still bring it under the threshold), as in ``best_distinct``.
     """
-    winners = []
-    for p in np.unique(place):
-        members = np.flatnonzero(place == p)
-        winners.append(int(members[np.argmin(cands.rank[members])]))
-    winners.sort(key=lambda c: cands.rank[c])
+    def key(c: int) -> tuple[int, float]:
+        return -int(count[c]), float(cands.rank[c])
+
+    winners = [min(np.flatnonzero(place == p), key=key) for p in np.unique(place)]
+    winners.sort(key=key)
     valid = [c for c in winners if cands.rank[c] < preset.rho_valid] or winners[:1]
     return np.array(valid, dtype=int)
 
@@ -1149,7 +1151,7 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     progress(0.7, "local displacements")
 
     start = time.perf_counter()
-    order = (_best_per_place(cands, place, preset) if places
+    order = (_best_per_place(cands, place, count, preset) if places
              else best_distinct(cands, count, problem.roi_points, problem.roi_classes, preset))
     cands, matches = cands.take(order), [matches[c] for c in order]
     weight = _point_weight(problem, _matched(problem, matches))
@@ -1162,8 +1164,9 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
              if preset.local_steps > 0 else offsets)
     maps = _final_maps(problem, cost_fn, cands, delta, weight, matches, preset)
     rank = ranked_costs(maps, matches, problem.reverse(preset), preset.reverse_weight)
-    # every place ranks its places by rank alone: settling their near ties by the
-    # arrangement lowered validation group-level Bi-PCP (0.895 -> 0.870, 0.791 -> 0.791)
+    # every place orders its places full matches first, then by rank alone: settling
+    # their near ties by the arrangement lowered validation group-level Bi-PCP
+    # (0.895 -> 0.870, 0.791 -> 0.791; with full matches first, five draws: mean 0.856 -> 0.854)
     ties = (ArrangementTies(arrangement_residuals(problem, maps, matches), preset.arrangement_window,
                             preset.arrangement_margin)
             if preset.arrangement_window > 0 and not places else None)

@@ -24,6 +24,7 @@ from typing import Callable, Hashable, Sequence
 
 from ..errors import BadInput
 from .scenemap import SceneMap
+from .selection import matched_count
 
 ALL_MAPS = "all"
 
@@ -69,14 +70,24 @@ def distinct_places(maps: Sequence[SceneMap], top_k: int, rho_valid: float,
                     rank: Sequence[float] | None = None) -> list[SceneMap]:
     """Up to ``top_k`` maps below ``rho_valid``, best first, no reference object claimed twice.
 
-    Greedy by ``rank`` (default: the cost): a map is kept when its claims are
-    disjoint from those of every better kept map, so each place is
-    represented by its best map. Validity is the cost's alone.
+    Greedy, full matches first (``selection``'s first rule: a place where
+    every RoI object finds its label comes before one that leaves members
+    out, whatever their ranks), then by ``rank`` (default: the cost): a map
+    is kept when its claims are disjoint from those of every better kept map,
+    so each place is represented by its best map. Validity is the cost's
+    alone. Ranked by ``rank`` alone, a place that leaves a member out came
+    first where a full one existed (every-place search, validation
+    group-level pairs, five draws: Bi-PCP@0.25 0.791 -> 0.791,
+    0.895 -> 0.920, 0.848 -> 0.858, 0.839 -> 0.839, 0.861 -> 0.871; hard
+    pairs, two draws of 100: PCP@0.25 0.803 -> 0.803, 0.810 -> 0.797, one
+    partial pair whose place lacks the desk losing to a full desk and chairs
+    elsewhere, as plain top-K already does).
     """
     rank = [m.cost for m in maps] if rank is None else list(rank)
+    count = [matched_count(m) for m in maps]
     chosen: list[SceneMap] = []
     taken: set[str] = set()
-    for i in sorted(range(len(maps)), key=lambda i: rank[i]):
+    for i in sorted(range(len(maps)), key=lambda i: (-count[i], rank[i])):
         m = maps[i]
         if len(chosen) == top_k:
             break

@@ -35,7 +35,8 @@ Three rules beyond the paper's "lowest cost":
   of 40: Bi-PCP@0.25 0.838 -> 0.870 and 0.823 -> 0.856; hard pairs, three
   draws of 100: 0.804 -> 0.804, 0.820 -> 0.824, 0.828 -> 0.837). Plain
   top-K only: the search for every place (``places.py``) orders its places
-  by rank alone, where the rule did worse on validation.
+  full matches first and then by rank alone, where this rule did worse on
+  validation.
 """
 from __future__ import annotations
 
