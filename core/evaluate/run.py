@@ -47,7 +47,11 @@ from .pairs import HARD_TAGS, LibraryReshape, PairRecipe, ScenePair, build_pairs
 from .report import json_report, markdown_report, pair_figure, time_figure
 
 # Pairs per tag. The full run fits the 30-minute budget on a 2-core machine.
-FULL_COUNTS: dict[str, int] = {"paper": 40, "common": 20, "none": 4,
+# Group-level pairs as many as the hard set (100 with a common group, 1 in 6
+# without): a pair moves Bi-PCP by 1 / |pairs|, and on 20 pairs the draw alone
+# moved both ours and the rigid matcher by more than the gap between them
+# (test rooms, six further draws of 40: 0.78-0.95 and 0.81-0.97).
+FULL_COUNTS: dict[str, int] = {"paper": 40, "common": 100, "none": 20,
                                **{t: 20 for t in HARD_TAGS}}
 QUICK_COUNTS: dict[str, int] = {"paper": 3, "common": 2, "none": 1, **{t: 1 for t in HARD_TAGS}}
 # Validation pairs on which the hand-crafted field's validity threshold is calibrated.
