@@ -59,7 +59,7 @@ from .arrangement import arrangement_residual
 from .places import choose_places, distinct_places
 from .registration import Counterpart, RegistrationSettings, register_objects
 from .scenemap import SceneMap, tps_fittable
-from .selection import ArrangementTies, matched_count, preferred_order
+from .selection import ArrangementTies, full_matches_first, matched_count, preferred_order
 from .walls import WallTerm
 
 ProgressFn = Callable[[float, str], None]
@@ -1036,11 +1036,9 @@ def _best_per_place(cands: Candidates, place: np.ndarray, count: np.ndarray, pre
     When no place has one, the best candidate overall goes on (the local stage
     may still bring it under the threshold), as in ``best_distinct``.
     """
-    def key(c: int) -> tuple[int, float]:
-        return -int(count[c]), float(cands.rank[c])
-
-    winners = [min(np.flatnonzero(place == p), key=key) for p in np.unique(place)]
-    winners.sort(key=key)
+    order = full_matches_first(count, cands.rank)
+    _, first = np.unique(place[order], return_index=True)      # each place's first in order
+    winners = [int(c) for c in order[np.sort(first)]]
     valid = [c for c in winners if cands.rank[c] < preset.rho_valid] or winners[:1]
     return np.array(valid, dtype=int)
 

@@ -22,9 +22,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Hashable, Sequence
 
+import numpy as np
+
 from ..errors import BadInput
 from .scenemap import SceneMap
-from .selection import matched_count
+from .selection import full_matches_first, matched_count
 
 ALL_MAPS = "all"
 
@@ -84,10 +86,10 @@ def distinct_places(maps: Sequence[SceneMap], top_k: int, rho_valid: float,
     elsewhere, as plain top-K already does).
     """
     rank = [m.cost for m in maps] if rank is None else list(rank)
-    count = [matched_count(m) for m in maps]
+    order = full_matches_first(np.array([matched_count(m) for m in maps], dtype=int), rank)
     chosen: list[SceneMap] = []
     taken: set[str] = set()
-    for i in sorted(range(len(maps)), key=lambda i: (-count[i], rank[i])):
+    for i in order:
         m = maps[i]
         if len(chosen) == top_k:
             break

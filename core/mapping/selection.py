@@ -100,6 +100,12 @@ class ArrangementTies:
     margin: float               # metres by which a better fit must beat the preferred one
 
 
+def full_matches_first(count: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """Indices of C candidates, most matches (``count`` (C,)) first, then the lowest
+    ``rank`` (C,), then the lower index: the first rule and the order it falls back on."""
+    return np.lexsort((np.asarray(rank, dtype=float), -np.asarray(count)))
+
+
 def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: np.ndarray,
                     classes: np.ndarray, tie_tolerance: float,
                     arrangement: ArrangementTies | None = None) -> np.ndarray:
@@ -115,7 +121,7 @@ def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: 
     as many matches within its window of that pick whose residual is lower by
     more than its margin takes the place (the lowest residual).
     """
-    remaining = list(np.lexsort((cost, -count)))
+    remaining = list(full_matches_first(count, cost))
     out: list[int] = []
     while remaining:
         head = remaining[0]
