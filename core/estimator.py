@@ -69,14 +69,6 @@ class Estimate:
     timing_s: dict[str, float] = field(default_factory=dict)
 
 
-def roi_keypoints(kp: KeypointScene, roi: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """The indices of P_RoI among the keypoints and, per point, the position of its object
-    within ``roi``."""
-    starts = kp.object_starts
-    counts = [starts[i + 1] - starts[i] for i in roi]
-    return kp.rows_of(roi), np.repeat(np.arange(len(roi), dtype=np.int64), counts)
-
-
 class Estimator:
     """Neural contextual scene maps with one preset; reusable across many estimates.
 
@@ -188,7 +180,7 @@ class Estimator:
         check()
         report(0.05, "descriptor fields")
         roi = [kt.index_of(i) for i in roi_ids]
-        roi_index, roi_owner = roi_keypoints(kt, roi)
+        roi_index, roi_owner = kt.roi_rows(roi)
         target_features = self.keypoint_features(kt)
         reference_features = self.keypoint_features(kr)
         spent = target_features.seconds + reference_features.seconds

@@ -68,6 +68,9 @@ class Preset:
     arrangement_window: float = 0.1     # relative rank gap of near ties the group's arrangement decides; 0 = off
     arrangement_margin: float = 0.005   # metres: how much better the arrangement must fit to decide
     reverse_weight: float = 1.0         # final maps ranked by cost + this x the reverse cost; 0 = off
+    joint_window: float = 0.1           # relative rank gap of near ties estimated backwards too; 0 = off
+    joint_candidates: int = 3           # at most this many of them (the preferred map included)
+    joint_round_trip: float = 0.15      # metres: mean round trip of a consistent inverse
     distinct_distance: float = 0.3      # top-K maps differ by at least this mean distance
     trained: bool = False
 

@@ -15,7 +15,7 @@ from core.data.synthetic import (
     moved_copy,
     random_room,
 )
-from core.estimator import Estimator, roi_keypoints
+from core.estimator import Estimator
 from core.mapping.coarse_to_fine import InterpolatedField, MapProblem
 from core.scene.scene import Scene, SceneObject
 
@@ -79,7 +79,7 @@ def map_problem(estimator: Estimator, target: Scene, reference: Scene, roi_ids: 
     kt, _ = estimator.keypoint_scene(target)
     kr, _ = estimator.keypoint_scene(reference)
     roi = [kt.index_of(i) for i in roi_ids]
-    index, owner = roi_keypoints(kt, roi)
+    index, owner = kt.roi_rows(roi)
     field = InterpolatedField.over(kr, estimator.keypoint_features(kr), estimator.preset.idw_neighbours,
                                    estimator.preset.idw_softening)
     features = estimator.keypoint_features(kt)

@@ -36,7 +36,7 @@ from core.mapping.coarse_to_fine import (
     screened,
 )
 from core.mapping.scenemap import SceneMap
-from core.mapping.selection import interchangeable, preferred_order
+from core.mapping.selection import distinct, interchangeable, preferred_order
 from core.mapping.walls import WallTerm, capped_wall_distance, wall_distance
 from core.preset import load_preset
 from core.scene.keypoints import build_keypoint_scene
@@ -560,6 +560,48 @@ def test_forward_and_inverse_maps_of_a_symmetric_group_agree(default_estimator, 
     assert np.mean(np.linalg.norm(back - forward.roi_points, axis=1) < 0.25) >= 0.9
 
 
+def test_maps_of_either_handedness_are_distinct_however_close_their_images():
+    points = np.random.default_rng(0).uniform(-0.3, 0.3, (20, 3))
+    mirror = np.diag([1.0, -1.0, 1.0])
+    assert not distinct(points, points + 0.1, np.eye(3), np.eye(3), 0.3)
+    assert distinct(points, points + 0.4, np.eye(3), np.eye(3), 0.3)
+    assert distinct(points, points @ mirror.T, np.eye(3), mirror, 0.3)
+    assert not distinct(points, points + 0.1, mirror, 2 * mirror, 0.3)
+
+
+def _cabinet_and_lamp(prefix: str, rng: np.random.Generator, jitter: float = 0.0) -> list[SceneObject]:
+    """A cabinet with a lamp beside its front corner: no symmetry, and small enough that its
+    two mirror images lie within ``distinct_distance`` of each other."""
+    def moved() -> float:
+        return float(rng.uniform(-jitter, jitter))
+    return [box_object(f"{prefix}Cabinet", "cabinet", (moved(), moved()), (0.9, 0.45, 0.8), moved(), rng),
+            box_object(f"{prefix}Lamp", "lamp", (0.8 + moved(), 0.3 + moved()), (0.3, 0.3, 1.5), 0.0, rng)]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_two_object_group_keeps_its_handedness_both_ways(default_estimator, seed):
+    """Mirror images of a small group used to be merged before the local stage, keeping
+    whichever ranked first by a per cent: forwards one handedness, backwards the other, and
+    the round trip turned the cabinet over (these four seeds; 6 of 12 seeds failed). Which
+    handedness is the motion's, the registered boxes cannot always tell; both ways must
+    agree."""
+    rng = np.random.default_rng(seed)
+    room = [box_object("Sofa", "sofa", (4.0, 3.0), (2.0, 0.9, 0.8), 0.5, rng),
+            box_object("Table", "table", (3.0, -2.0), (1.2, 0.8, 0.75), 0.2, rng)]
+    target = Scene(tuple(_cabinet_and_lamp("", rng) + room), None, "t")
+    motion = RigidMotion(rng.uniform(0, 2 * np.pi), np.array([3.0, 1.0, 0.0]), bool(seed % 2))
+    other = np.random.default_rng(seed + 100)
+    bed = box_object("Bed", "bed", (-3.0, 2.0), (2.0, 1.6, 0.5), 0.3, other)
+    reference = moved_copy(Scene(tuple(_cabinet_and_lamp("", other, 0.08) + [bed])), motion)
+    roi = ["Cabinet", "Lamp"]
+    forward = default_estimator.estimate(target, reference, roi).maps[0]
+    assert forward.matches == {"Cabinet": "ref_Cabinet", "Lamp": "ref_Lamp"}
+    inverse = default_estimator.estimate(reference, target, [forward.matches[k] for k in roi]).maps[0]
+    assert (np.linalg.det(forward.A) < 0) == (np.linalg.det(inverse.A) < 0)
+    back = inverse.apply(forward.mapped_points)
+    assert np.mean(np.linalg.norm(back - forward.roi_points, axis=1) < 0.25) >= 0.9
+
+
 def test_wall_term_tells_a_counter_from_its_half_turn():
     """A counter with its back to a wall: the identity keeps every point's wall distance,
     a half turn about the counter's centre puts its front to the wall."""
@@ -669,14 +711,16 @@ def test_timings_come_back_with_the_maps(estimator, pair):
     """Every phase is timed, in the result file's order; phases never reached took 0 s."""
     target, reference, _ = pair
     est = estimator.estimate(target, reference, ROI)
-    assert list(est.timing_s) == ["features", "affine", "refine", "local", "total"]
+    assert list(est.timing_s) == ["features", "affine", "refine", "local", "both_ways", "total"]
     assert est.timing_s["features"] >= 0   # 0 when an earlier test left the features cached
     assert all(est.timing_s[k] > 0 for k in ("affine", "refine", "local", "total"))
-    assert est.timing_s["total"] >= est.timing_s["affine"] + est.timing_s["refine"] + est.timing_s["local"]
+    assert est.timing_s["both_ways"] >= 0   # 0 without near ties to estimate backwards
+    assert est.timing_s["total"] >= sum(est.timing_s[k] for k in ("affine", "refine", "local", "both_ways"))
     stripped = Scene(tuple(o for o in reference.objects if o.label not in {"desk", "chair", "lamp"}), None, "r")
     none = estimator.estimate(target, stripped, ROI)
     assert list(none.timing_s) == list(est.timing_s)
     assert none.timing_s["affine"] == none.timing_s["refine"] == none.timing_s["local"] == 0.0
+    assert none.timing_s["both_ways"] == 0.0
 
 
 def test_estimate_maps_returns_its_phase_times(estimator, pair):

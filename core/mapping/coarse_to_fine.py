@@ -26,7 +26,9 @@
    surroundings carried back onto the RoI and its surroundings), near ties
    between interchangeable maps (a symmetry of the group apart) by
    orientation, other near ties by the group's arrangement
-   (``arrangement.py``); or, for every analogous place, top-K maps claiming
+   (``arrangement.py``); the preferred map's near ties are then estimated
+   backwards too, and the one of lowest rank both ways together comes first
+   (``both_ways.py``). Or, for every analogous place, top-K maps claiming
    pairwise different reference objects, full matches first (``places.py``).
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
@@ -56,10 +58,11 @@ from ..preset import Preset
 from ..scene.keypoints import KeypointScene
 from ..scene.labels import class_index
 from .arrangement import arrangement_residual
+from .both_ways import settled_both_ways
 from .places import choose_places, distinct_places
 from .registration import Counterpart, RegistrationSettings, register_objects
 from .scenemap import SceneMap, tps_fittable
-from .selection import ArrangementTies, full_matches_first, matched_count, preferred_order
+from .selection import ArrangementTies, distinct, full_matches_first, matched_count, preferred_order
 from .walls import WallTerm
 
 ProgressFn = Callable[[float, str], None]
@@ -814,12 +817,26 @@ class MapProblem:
                    if preset.surface_weight > 0 else None)
         return MapCost(self.ref_field, self.roi_features, surface)
 
+    @cached_property
+    def target_field(self) -> InterpolatedField:
+        """D_tgt interpolated over the target keypoints, as ``ref_field`` over the reference's
+        (needs ``target_features``)."""
+        return InterpolatedField.over(self.target, self.target_features, self.ref_field.neighbours,
+                                      self.ref_field.softening)
+
+    def swapped(self, roi: list[int]) -> "MapProblem":
+        """The problem with the scenes' roles swapped: reference objects ``roi`` (indices) are
+        the region, the target is searched (needs ``target_features``)."""
+        index, owner = self.reference.roi_rows(roi)
+        features = self.ref_field.features
+        return MapProblem(self.reference, self.target, roi, self.reference.points[index], owner,
+                          features.take(index), self.target_field, features)
+
     def reverse(self, preset: Preset) -> "ReverseCost | None":
         """The cost of maps read backwards, or None (no target features, or switched off)."""
         if self.target_features is None or preset.reverse_weight == 0:
             return None
-        field = InterpolatedField.over(self.target, self.target_features, self.ref_field.neighbours,
-                                       self.ref_field.softening)
+        field = self.target_field
         surface = (SurfaceTerm.over(self.roi_points, self.roi_classes, self.roi_classes,
                                     preset.surface_weight, preset.surface_cap)
                    if preset.surface_weight > 0 else None)
@@ -1050,14 +1067,17 @@ class PhaseTimes:
     affine: float = 0.0   # pool, coarse selection, outliers (supp. A.2)
     refine: float = 0.0   # affine refinement
     local: float = 0.0    # local displacements and the thin-plate spline (supp. A.3)
+    both_ways: float = 0.0  # near ties estimated backwards (``both_ways``)
 
 
 @dataclass(frozen=True)
 class EstimatedMaps:
-    """The top-K valid maps, best first (none: unmappable), and the time each phase took."""
+    """The top-K valid maps, best first (none: unmappable), what each is ranked by, and the
+    time each phase took."""
 
     maps: list[SceneMap]
     times: PhaseTimes
+    ranks: list[float] = field(default_factory=list)
 
 
 def screened(problem: MapProblem, pool: Candidates, cost_fn: MapCost, per_object: int, keep: int
@@ -1123,7 +1143,8 @@ def select_affine(problem: MapProblem, preset: Preset, cost_fn: MapCost, context
 
 def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: ProgressFn, check: CheckFn,
                   places: bool = False) -> EstimatedMaps:
-    """Affine selection -> refinement -> local displacements -> top-K valid maps, timed per phase.
+    """Affine selection -> refinement -> local displacements -> top-K valid maps (near ties
+    settled both ways, ``both_ways``), timed per phase.
 
     With ``places`` the top-K are distinct analogous places (``places.py``): the
     coarse stage keeps K_coarse candidates per wanted map, every place gets its
@@ -1169,9 +1190,31 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
                             preset.arrangement_margin)
             if preset.arrangement_window > 0 and not places else None)
     local = time.perf_counter() - start
+    start = time.perf_counter()
+    joint = preset.joint_window > 0 and not places and problem.target_features is not None
     chosen = (distinct_places(maps, top_k, preset.rho_valid, rank) if places
-              else distinct_valid(maps, top_k, preset, problem.roi_classes, rank, ties))
-    return EstimatedMaps(chosen, PhaseTimes(affine, refine, local))
+              else distinct_valid(maps, len(maps) if joint else top_k, preset, problem.roi_classes,
+                                  rank, ties))
+    position = {id(m): c for c, m in enumerate(maps)}
+    if joint:
+        progress(0.9, "near ties both ways")
+        chosen = settled_both_ways(chosen, [rank[position[id(m)]] for m in chosen],
+                                   lambda matched: _inverse_maps(problem, preset, matched, check),
+                                   preset.joint_window, preset.joint_candidates,
+                                   preset.joint_round_trip)[:top_k]
+    both_ways = time.perf_counter() - start
+    return EstimatedMaps(chosen, PhaseTimes(affine, refine, local, both_ways),
+                         [float(rank[position[id(m)]]) for m in chosen])
+
+
+def _inverse_maps(problem: MapProblem, preset: Preset, matched: list[str], check: CheckFn
+                  ) -> tuple[list[SceneMap], list[float]]:
+    """The valid maps, and their ranks, of a plain estimate from the reference objects
+    ``matched`` (ids) back into the target (``both_ways``)."""
+    swapped = problem.swapped([problem.reference.index_of(j) for j in matched])
+    estimated = estimate_maps(swapped, replace(preset, joint_window=0.0), preset.max_refined,
+                              lambda fraction, phase: None, check)
+    return estimated.maps, estimated.ranks
 
 
 def relative_penalty(penalty: np.ndarray, count: np.ndarray) -> np.ndarray:
@@ -1196,16 +1239,20 @@ def best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
     counterpart), so keeping only the K + 1 best made the best map depend on
     how many maps were asked for (2 of 164 test estimates, group-level and hard
     pairs, returned another best map with K = 1 than with the front-ends'
-    default K = 8). ``max_refined`` bounds their number.
+    default K = 8). ``max_refined`` bounds their number. Distinct is
+    ``selection.distinct``: the two mirror images of a small group lie closer
+    than ``distinct_distance`` and both go on (a two-object group kept
+    whichever ranked first by a per cent, one handedness forwards and the other
+    backwards: 6 of 12 seeded cabinet-and-lamp pairs).
     """
     warped = cands.warp(roi_points)
     order = preferred_order(count, cands.rank, cands.A(), warped, roi_classes, preset.tie_tolerance)
     order = order[cands.rank[order] < preset.rho_valid] if np.any(cands.rank < preset.rho_valid) \
         else order[:1]
+    A = cands.A()
     keep: list[int] = []
     for c in order:
-        if all(np.mean(np.linalg.norm(warped[c] - warped[k], axis=1)) >= preset.distinct_distance
-               for k in keep):
+        if all(distinct(warped[c], warped[k], A[c], A[k], preset.distinct_distance) for k in keep):
             keep.append(int(c))
     return np.array(keep, dtype=int)
 
@@ -1293,7 +1340,7 @@ def _final_maps(problem: MapProblem, cost_fn: MapCost, cands: Candidates, delta:
 def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes: np.ndarray,
                    rank: np.ndarray | None = None, ties: ArrangementTies | None = None
                    ) -> list[SceneMap]:
-    """The top-K maps below rho_valid whose mapped RoI points differ from every better one.
+    """The top-K maps below rho_valid that are ``selection.distinct`` from every better one.
 
     Better is ``selection.preferred_order``: full matches first, then ``rank``
     (default: the cost; ``ranked_costs`` adds the reverse cost), near ties
@@ -1314,8 +1361,8 @@ def distinct_valid(maps: list[SceneMap], top_k: int, preset: Preset, roi_classes
                             None if ties is None else replace(ties, residual=ties.residual[keep]))
     chosen: list[SceneMap] = []
     for m in (valid[i] for i in order):
-        if all(np.mean(np.linalg.norm(m.mapped_points - c.mapped_points, axis=1))
-               >= preset.distinct_distance for c in chosen):
+        if all(distinct(m.mapped_points, c.mapped_points, m.A, c.A, preset.distinct_distance)
+               for c in chosen):
             chosen.append(m)
         if len(chosen) == top_k:
             break

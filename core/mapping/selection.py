@@ -91,6 +91,17 @@ def interchangeable(a: np.ndarray, b: np.ndarray, classes: np.ndarray) -> bool:
     return True
 
 
+def distinct(image_a: np.ndarray, image_b: np.ndarray, A_a: np.ndarray, A_b: np.ndarray,
+             distance: float) -> bool:
+    """Are two maps different analogies? Their images (N, 3) of the RoI points lie at least
+    ``distance`` apart on average, or one map is mirrored and the other not (linear parts
+    ``A_a``, ``A_b``): the two mirror images of a small group lie closer than that, and which
+    one it is decides where every object's points land."""
+    if (np.linalg.det(A_a) < 0) != (np.linalg.det(A_b) < 0):
+        return True
+    return bool(np.mean(np.linalg.norm(image_a - image_b, axis=1)) >= distance)
+
+
 @dataclass(frozen=True)
 class ArrangementTies:
     """Near ties settled by the arrangement residual (``mapping.arrangement``)."""

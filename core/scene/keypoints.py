@@ -96,6 +96,13 @@ class KeypointScene:
         return np.concatenate([np.arange(starts[i], starts[i + 1]) for i in objects]
                               or [np.zeros(0, dtype=np.int64)])
 
+    def roi_rows(self, roi: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The indices of P_RoI, the keypoints of the objects ``roi``, and per point the
+        position of its object within ``roi``."""
+        starts = self.object_starts
+        counts = [starts[i + 1] - starts[i] for i in roi]
+        return self.rows_of(roi), np.repeat(np.arange(len(roi), dtype=np.int64), counts)
+
     def points_of(self, index: int) -> np.ndarray:
         start, end = self.object_starts[index], self.object_starts[index + 1]
         return self.points[start:end]

@@ -37,7 +37,7 @@ RUNTIME_PY = {
     *(f"core/cli/{m}.py" for m in ("__init__", "batch", "estimator_options", "main", "transfer")),
     *(f"core/field/{m}.py" for m in ("__init__", "descriptor", "feature_cache", "forward", "keypoint_features")),
     *(f"core/geometry/{m}.py" for m in ("__init__", "grid", "polygon", "rigid")),
-    *(f"core/mapping/{m}.py" for m in ("__init__", "arrangement", "coarse_to_fine", "places",
+    *(f"core/mapping/{m}.py" for m in ("__init__", "arrangement", "both_ways", "coarse_to_fine", "places",
                                         "registration", "scenemap", "selection", "walls")),
     *(f"core/scene/{m}.py" for m in ("__init__", "assets", "keypoints", "labels", "languages", "sampling", "scene")),
     *(f"core/transfer/{m}.py" for m in ("__init__", "placement", "trajectory")),
