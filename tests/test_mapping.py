@@ -14,6 +14,7 @@ from core.field.descriptor import DescriptorField, FieldConfig
 from core.field.keypoint_features import KeypointFeatures
 from core.geometry.rigid import rotation_z
 from core.mapping.coarse_to_fine import (
+    _best_per_place,
     ranked_costs,
     ContextTerm,
     SURFACE_SLACK,
@@ -111,6 +112,20 @@ def test_top_k_maps_are_distinct(estimator, pair):
     for i, m in enumerate(est.maps):
         for n in est.maps[:i]:
             assert np.mean(np.linalg.norm(m.mapped_points - n.mapped_points, axis=1)) >= 0.3
+
+
+def test_both_mirror_images_of_a_small_region_reach_the_local_stage():
+    """Mirrored, a small region lies within distinct_distance of itself; it is another
+    analogy all the same, in plain top-K and in every place, where a same-handed near-copy
+    is not."""
+    preset = dataclasses.replace(load_preset(None), rho_valid=1.0, distinct_distance=0.3)
+    roi = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]])
+    b = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    cands = Candidates(np.zeros(3), np.ones((3, 3)), np.array([False, True, False]), b,
+                       np.array([0.5, 0.55, 0.52]), np.zeros(3))
+    count = np.full(3, 3)
+    assert best_distinct(cands, count, roi, np.zeros(3, int), preset).tolist() == [0, 1]
+    assert _best_per_place(cands, np.zeros(3, int), count, preset).tolist() == [0, 1]
 
 
 def test_every_distinct_refined_candidate_reaches_the_local_stage():

@@ -1047,14 +1047,20 @@ def _select_places(problem: MapProblem, cands: Candidates, preset: Preset, top_k
 
 def _best_per_place(cands: Candidates, place: np.ndarray, count: np.ndarray, preset: Preset
                     ) -> np.ndarray:
-    """Indices of the refined candidate of each place, full matches first then the lowest
-    rank (``count`` (C,) matched RoI objects), if under rho_valid; places in that order.
+    """Indices of the refined candidate of each place and handedness, full matches first then
+    the lowest rank (``count`` (C,) matched RoI objects), if under rho_valid; in that order.
 
+    Both mirror images of a place go on, as in ``best_distinct``
+    (``selection.distinct``): which one fits is the local stage's to tell, and
+    ``distinct_places`` keeps the better (validation every-place search,
+    group-level Bi-PCP, five draws: 0.858, 0.839, 0.871, 0.791, 0.920 ->
+    0.858, 0.838, 0.881, 0.811, 0.920; hard PCP 0.803, 0.797 -> 0.803, 0.807).
     When no place has one, the best candidate overall goes on (the local stage
     may still bring it under the threshold), as in ``best_distinct``.
     """
     order = full_matches_first(count, cands.rank)
-    _, first = np.unique(place[order], return_index=True)      # each place's first in order
+    key = 2 * place + cands.mirror.astype(int)                  # a place and a handedness
+    _, first = np.unique(key[order], return_index=True)        # each one's first in order
     winners = [int(c) for c in order[np.sort(first)]]
     valid = [c for c in winners if cands.rank[c] < preset.rho_valid] or winners[:1]
     return np.array(valid, dtype=int)
