@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -73,11 +74,19 @@ def test_train_checkpoint_resume_export(tmp_path):
     assert res.returncode == 2 and "--init: parameter 'layer0.ff.w1'" in res.stderr
 
 
+def free_port() -> int:
+    """A local TCP port nobody listens on now (two test runs on one machine must not share
+    a fixed rendezvous port)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 @pytest.mark.slow
 def test_ddp_two_processes_gloo(tmp_path):
     out = tmp_path / "ddp"
     launcher = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
-                "--master_port", "29517", "-m"]
+                "--master_port", str(free_port()), "-m"]
     res = run("--out", str(out), "--cache", str(tmp_path / "cache"), "--iterations", "2",
               "--checkpoint-every", "2", "--validate-every", "2", "--no-resume", *TINY, launcher=launcher)
     assert res.returncode == 0, res.stderr[-3000:]
