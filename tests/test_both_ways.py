@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.estimator import Estimator
-from core.mapping.both_ways import joint_rank, near_ties, round_trip, settled_both_ways
+from core.mapping.both_ways import joint_rank, round_trip, settled_both_ways, tied_with_first
 from core.mapping.coarse_to_fine import estimate_maps
 from core.mapping.scenemap import SceneMap
 from core.preset import load_preset
@@ -38,10 +38,10 @@ def test_near_ties_are_the_preferred_map_and_maps_as_complete_within_the_window(
             affine_map(turn(180), np.zeros(3), matched=1), affine_map(MIRROR, np.zeros(3)),
             affine_map(turn(45), np.zeros(3))]
     rank = [1.0, 1.08, 1.01, 1.2, 1.09]
-    assert near_ties(maps, rank, 0.1, 3) == [0, 1, 4]      # one fewer match; beyond the window
-    assert near_ties(maps, rank, 0.1, 2) == [0, 1]
-    assert near_ties(maps, rank, 0.0, 3) == [0]
-    assert near_ties([], [], 0.1, 3) == []
+    assert tied_with_first(maps, rank, 0.1, 3) == [0, 1, 4]      # one fewer match; beyond the window
+    assert tied_with_first(maps, rank, 0.1, 2) == [0, 1]
+    assert tied_with_first(maps, rank, 0.0, 3) == [0]
+    assert tied_with_first([], [], 0.1, 3) == []
 
 
 def test_round_trip_is_zero_for_an_exact_inverse_and_measures_the_miss():

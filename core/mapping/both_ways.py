@@ -43,21 +43,19 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .scenemap import SceneMap
-from .selection import matched_count
+from .selection import matched_count, near_ties
 
 InverseFn = Callable[[list[str]], tuple[list[SceneMap], list[float]]]
 
 
-def near_ties(maps: Sequence[SceneMap], rank: Sequence[float], window: float, limit: int) -> list[int]:
-    """Positions in ``maps`` (preferred first, ranks ``rank``) of the first map and of the
-    maps with as many matches within ``window`` (relative) of its rank; at most ``limit``."""
+def tied_with_first(maps: Sequence[SceneMap], rank: Sequence[float], window: float, limit: int
+                    ) -> list[int]:
+    """Positions in ``maps`` (preferred first, ranks ``rank``) of the first map and of its
+    ``selection.near_ties`` within ``window``; at most ``limit``."""
     if not maps:
         return []
-    head = rank[0]
-    reach = head + window * abs(head)
-    count = matched_count(maps[0])
-    tied = [i for i in range(len(maps)) if i == 0 or (matched_count(maps[i]) == count and rank[i] <= reach)]
-    return tied[:limit]
+    count = [matched_count(m) for m in maps]
+    return near_ties(0, range(len(maps)), count, rank, window)[:limit]
 
 
 def round_trip(forward: SceneMap, inverse: SceneMap) -> float:
@@ -83,7 +81,7 @@ def settled_both_ways(maps: list[SceneMap], rank: Sequence[float], inverse: Inve
     returns its valid maps and their ranks. Unchanged when there is no near tie or no map
     has a consistent inverse.
     """
-    tied = near_ties(maps, rank, window, limit)
+    tied = tied_with_first(maps, rank, window, limit)
     if len(tied) < 2:
         return maps
     joint = []

@@ -1201,16 +1201,16 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
     chosen = (distinct_places(maps, top_k, preset.rho_valid, rank) if places
               else distinct_valid(maps, len(maps) if joint else top_k, preset, problem.roi_classes,
                                   rank, ties))
-    position = {id(m): c for c, m in enumerate(maps)}
+    rank_of = {id(m): float(r) for m, r in zip(maps, rank)}
     if joint:
         progress(0.9, "near ties both ways")
-        chosen = settled_both_ways(chosen, [rank[position[id(m)]] for m in chosen],
+        chosen = settled_both_ways(chosen, [rank_of[id(m)] for m in chosen],
                                    lambda matched: _inverse_maps(problem, preset, matched, check),
                                    preset.joint_window, preset.joint_candidates,
                                    preset.joint_round_trip)[:top_k]
     both_ways = time.perf_counter() - start
     return EstimatedMaps(chosen, PhaseTimes(affine, refine, local, both_ways),
-                         [float(rank[position[id(m)]]) for m in chosen])
+                         [rank_of[id(m)] for m in chosen])
 
 
 def _inverse_maps(problem: MapProblem, preset: Preset, matched: list[str], check: CheckFn
@@ -1251,11 +1251,10 @@ def best_distinct(cands: Candidates, count: np.ndarray, roi_points: np.ndarray,
     whichever ranked first by a per cent, one handedness forwards and the other
     backwards: 6 of 12 seeded cabinet-and-lamp pairs).
     """
-    warped = cands.warp(roi_points)
-    order = preferred_order(count, cands.rank, cands.A(), warped, roi_classes, preset.tie_tolerance)
+    warped, A = cands.warp(roi_points), cands.A()
+    order = preferred_order(count, cands.rank, A, warped, roi_classes, preset.tie_tolerance)
     order = order[cands.rank[order] < preset.rho_valid] if np.any(cands.rank < preset.rho_valid) \
         else order[:1]
-    A = cands.A()
     keep: list[int] = []
     for c in order:
         if all(distinct(warped[c], warped[k], A[c], A[k], preset.distinct_distance) for k in keep):

@@ -41,6 +41,7 @@ Three rules beyond the paper's "lowest cost":
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -148,13 +149,20 @@ def preferred_order(count: np.ndarray, cost: np.ndarray, A: np.ndarray, images: 
     return np.array(out, dtype=int)
 
 
+def near_ties(pick: int, candidates: Sequence[int], count: Sequence[int], cost: Sequence[float],
+              window: float) -> list[int]:
+    """``pick`` and, in their order, the ``candidates`` with as many matches (``count``) whose
+    ``cost`` lies within ``window`` (relative) of the pick's."""
+    reach = cost[pick] + window * abs(cost[pick])
+    return [pick] + [c for c in candidates
+                     if c != pick and count[c] == count[pick] and cost[c] <= reach]
+
+
 def settled_by_arrangement(pick: int, candidates: list[int], count: np.ndarray, cost: np.ndarray,
                            ties: ArrangementTies) -> int:
-    """``pick``, or among ``candidates`` with as many matches within the window of its
-    cost the one of lowest residual, when that beats the pick's by more than the margin."""
-    reach = cost[pick] + ties.window * abs(cost[pick])
-    near = [pick] + [c for c in candidates
-                     if c != pick and count[c] == count[pick] and cost[c] <= reach]
+    """``pick``, or among its ``near_ties`` in ``candidates`` within the window the one of
+    lowest residual, when that beats the pick's by more than the margin."""
+    near = near_ties(pick, candidates, count, cost, ties.window)
     best = min(near, key=lambda c: (ties.residual[c], cost[c]))
     return best if ties.residual[best] < ties.residual[pick] - ties.margin else pick
 
