@@ -22,8 +22,8 @@ from typing import Any, Callable, Protocol, Sequence
 import numpy as np
 
 from .errors import BadInput
-from .field.descriptor import DescriptorField, load_field
 from .field.feature_cache import FeatureCache, feature_key
+from .field.kinds import preset_field
 from .field.keypoint_features import KeypointFeatures
 from .jsonio import read_json
 from .mapping.coarse_to_fine import (
@@ -72,7 +72,8 @@ class Estimate:
 class Estimator:
     """Neural contextual scene maps with one preset; reusable across many estimates.
 
-    ``cache_size`` scenes keep their keypoint features in memory (and twice as
+    The field is the preset's (``field.kinds``) unless one is given; ``backend``
+    is a network field's. ``cache_size`` scenes keep their keypoint features in memory (and twice as
     many their keypoints); with ``feature_cache`` the features are also read from
     and written to disk.
     """
@@ -80,8 +81,7 @@ class Estimator:
     def __init__(self, preset: Preset, field: Field | None = None, backend: str = "numpy",
                  cache_size: int = 4, feature_cache: FeatureCache | None = None) -> None:
         self.preset = preset
-        self.field: Field = (field if field is not None
-                             else DescriptorField(load_field(preset.field_path), backend=backend))
+        self.field: Field = field if field is not None else preset_field(preset, backend)
         self.feature_cache = feature_cache
         self._cache: OrderedDict[str, KeypointFeatures] = OrderedDict()
         self._cache_size = cache_size

@@ -2,7 +2,9 @@
 
 Field names follow the paper's symbols where it has them (K_coarse, rho_valid,
 lambda of the TPS fit); values recorded in a preset are what the estimator
-uses, so presets are the single place where the method is tuned.
+uses, so presets are the single place where the method is tuned. A preset
+names its descriptor field by kind (``FIELD_KINDS``): a network with its
+weight file, or the hand-crafted field, which has none (``field/kinds.py``).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from .errors import BadInput
 from .jsonio import read_json
 
 DEFAULT_PRESET = "default"
+FIELD_KINDS = ("network", "handcrafted")
 
 
 @dataclass(frozen=True)
@@ -23,7 +26,8 @@ class Preset:
     """All settings of one estimator configuration."""
 
     name: str
-    field_file: str                     # weight file, relative to the presets folder
+    field_kind: str = "network"         # one of FIELD_KINDS
+    field_file: str = ""                # the network's weight file, relative to the presets folder
     description: str = ""
     keypoints_per_object: int = 50      # FPS budget (supplement A.1)
     idw_neighbours: int = 5             # reference field interpolation (method notes)
@@ -92,9 +96,15 @@ def preset_from_json(data: Any, source: str) -> Preset:
         raise BadInput(f"{source}: unknown preset setting '{unknown[0]}'")
     values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items() if k in fields}
     try:
-        return Preset(**values)
+        preset = Preset(**values)
     except TypeError as exc:
         raise BadInput(f"{source}: {exc}") from None
+    if preset.field_kind not in FIELD_KINDS:
+        raise BadInput(f"{source}: unknown field_kind '{preset.field_kind}' "
+                       f"(choose from {', '.join(FIELD_KINDS)})")
+    if preset.field_kind == "network" and not preset.field_file:
+        raise BadInput(f"{source}: a network field needs its weight file (field_file)")
+    return preset
 
 
 def load_preset(name: str | None = None) -> Preset:

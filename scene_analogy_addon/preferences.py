@@ -19,7 +19,8 @@ class SCENE_ANALOGY_AP_preferences(bpy.types.AddonPreferences):
         max=SURFACE_SAMPLES.maximum,
         description="Points sampled on each object's surface; the estimator keeps a farthest-point subset")
     preset: EnumProperty(name="Preset", items=PRESET_ITEMS, default=DEFAULT_PRESET,
-                         description="Estimator settings and field weights from the presets folder")
+                         description="Estimator settings and descriptor field from the presets folder "
+                                     "('default': hand-crafted field; 'trained': the trained network)")
 
     def draw(self, context):
         layout = self.layout

@@ -15,7 +15,7 @@ from core.evaluate.baselines import (
     rigid_icp,
     summarise,
 )
-from core.evaluate.handcrafted import HandcraftedField
+from core.field.handcrafted import HandcraftedField
 from core.geometry.rigid import fit_similarity
 from core.geometry.rigid import planar_rotation as yaw_matrix
 from core.preset import load_preset

@@ -163,6 +163,35 @@ def test_bad_arguments_exit_2(tmp_path, args, needle):
     assert not (tmp_path / "o.json").exists()
 
 
+@pytest.mark.parametrize("preset,needle", [
+    ({"name": "p", "field_kind": "hnadcrafted"}, "unknown field_kind 'hnadcrafted'"),
+    ({"name": "p", "field_kind": "network"}, "needs its weight file (field_file)"),
+    ({"name": "p", "field_kind": "network", "field_file": "nope.npz"}, "field weight file not found"),
+])
+def test_a_preset_naming_a_bad_field_exits_2_naming_it(tmp_path, preset, needle):
+    good = write(tmp_path / "good.json", HAND_WRITTEN)
+    bad = tmp_path / "mine.json"
+    bad.write_text(json.dumps(preset))
+    res = run_core("estimate", "--target", good, "--reference", good, "--roi", "Sofa.001",
+                   "--preset", bad, "--out", tmp_path / "o.json")
+    assert res.returncode == 2 and needle in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in res.stderr and not (tmp_path / "o.json").exists()
+
+
+def test_the_trained_network_preset_runs_beside_the_hand_crafted_default(tmp_path):
+    good = write(tmp_path / "good.json", HAND_WRITTEN)
+    results = {}
+    for preset in ("default", "trained"):
+        out = tmp_path / f"{preset}.json"
+        res = run_core("estimate", "--target", good, "--reference", good, "--roi", "Sofa.001",
+                       "--preset", preset, "--out", out)
+        assert res.returncode == 0, res.stderr
+        results[preset] = json.loads(out.read_text())
+    assert [r["preset"] for r in results.values()] == ["default", "trained"]
+    assert all(r["status"] == "mapped" for r in results.values())
+    assert results["default"]["maps"][0]["cost"] != results["trained"]["maps"][0]["cost"]
+
+
 def test_missing_file_and_missing_argument(tmp_path):
     res = run_core("estimate", "--target", tmp_path / "nope.json", "--reference", tmp_path / "nope.json",
                    "--roi", "A", "--out", tmp_path / "o.json")

@@ -1,5 +1,6 @@
 """A tiny end-to-end run of the evaluation: pairs, every kind of method, tables, figures."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,8 +11,10 @@ from core.evaluate.harness import PairScore
 from core.evaluate.methods import EveryPlace, build_methods, validity_accuracy, without_semantics
 from core.evaluate.report import REFERENCE_NAME
 from core.evaluate.run import main, run
-from core.field.descriptor import load_field
+from core.field.descriptor import DescriptorField, load_field
+from core.field.handcrafted import HandcraftedField
 from core.preset import load_preset
+from core.scene.keypoints import build_keypoint_scene
 
 
 @pytest.fixture(scope="module")
@@ -79,9 +82,33 @@ def test_json_holds_tables_and_pair_records(results):
 
 def test_without_semantics_zeroes_only_the_semantic_table():
     w = load_field(load_preset("untrained").field_path)
-    z = without_semantics(w)
+    z = without_semantics(DescriptorField(w)).weights
     assert not np.any(z.arrays["sem.table"]) and np.any(w.arrays["sem.table"])
     assert all(np.array_equal(z.arrays[k], w.arrays[k]) for k in w.arrays if k != "sem.table")
+
+
+def test_the_hand_crafted_field_without_semantics_sees_every_neighbour_as_one_class(pair):
+    kp, _ = build_keypoint_scene(pair[0])
+    one_class = replace(kp, classes=np.zeros_like(kp.classes))
+    blind = without_semantics(HandcraftedField())
+    queries = kp.points[::7]
+    assert np.array_equal(blind.describe(kp, queries), HandcraftedField().describe(one_class, queries))
+    assert not np.array_equal(blind.describe(kp, queries), HandcraftedField().describe(kp, queries))
+    assert blind.fingerprint != HandcraftedField().fingerprint
+
+
+@pytest.mark.parametrize("preset, rows", [
+    ("default", ["Ours, trained network field", "Ours, untrained network field", "Ours"]),
+    ("trained", ["3D point feature field (hand-crafted)", "Ours, untrained network field", "Ours"]),
+])
+def test_each_other_field_gets_a_row_and_ours_is_not_repeated(preset, rows):
+    methods = build_methods(load_preset(preset), ["handcrafted", "trained", "untrained", "ours"])
+    assert [m.name for m in methods] == rows
+    ours = methods[-1]
+    assert ours.method.preset.field_kind == load_preset(preset).field_kind
+    assert "so that row is not repeated" in ours.note
+    others = [m.method.field for m in methods[:-1]]
+    assert all(f.fingerprint != ours.method.field.fingerprint for f in others)
 
 
 def test_every_place_row_asks_as_the_blender_panel_does():

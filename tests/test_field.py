@@ -214,7 +214,7 @@ def test_describe_keeps_its_threads_across_calls(pair):
     def field_threads() -> set[int]:
         return {t.ident for t in threading.enumerate() if t.name.startswith("descriptor-field")}
 
-    w = load_field(load_preset(None).field_path)
+    w = load_field(load_preset("trained").field_path)
     kp, _ = build_keypoint_scene(pair[0])
     before = field_threads()
     field = DescriptorField(w, bucket_tokens=64, threads=2)
@@ -226,3 +226,15 @@ def test_describe_keeps_its_threads_across_calls(pair):
     assert np.array_equal(first, again)
     np.testing.assert_allclose(DescriptorField(w, threads=1).describe(kp, kp.points[::2]), first,
                                atol=1e-6)
+
+
+def test_each_bundled_preset_names_its_field():
+    from core.estimator import Estimator
+    from core.field.handcrafted import HandcraftedField
+    from core.preset import available_presets
+
+    assert {"default", "trained", "untrained"} <= set(available_presets())
+    assert isinstance(Estimator(load_preset(None)).field, HandcraftedField)
+    trained = Estimator(load_preset("trained")).field
+    assert isinstance(trained, DescriptorField) and load_field(load_preset("trained").field_path).meta["trained"]
+    assert Estimator(load_preset(None), backend="torch").field == HandcraftedField()   # numpy alone

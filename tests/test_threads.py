@@ -70,12 +70,12 @@ def test_without_threadpoolctl_the_guard_changes_nothing_and_the_field_runs_one_
         assert _blas_threads() == before
     assert not guard.active
     monkeypatch.setattr(descriptor, "SINGLE_THREADED_BLAS", guard)
-    field = DescriptorField(load_field(load_preset(None).field_path), threads=2)
+    field = DescriptorField(load_field(load_preset("trained").field_path), threads=2)
     assert field.workers == 1
 
 
 def test_the_field_takes_the_budget_up_to_its_bucket_thread_cap(monkeypatch):
-    field = DescriptorField(load_field(load_preset(None).field_path))
+    field = DescriptorField(load_field(load_preset("trained").field_path))
     monkeypatch.setattr(descriptor, "thread_budget", lambda: 1)
     assert field.workers == 1
     monkeypatch.setattr(descriptor, "thread_budget", lambda: 64)
@@ -100,7 +100,7 @@ def test_a_blas_threadpoolctl_cannot_set_leaves_the_guard_inactive(monkeypatch):
 def test_the_field_gives_the_same_values_on_any_number_of_threads_and_leaves_the_blas_alone(pair):
     kp, _ = build_keypoint_scene(pair[1])
     q = np.concatenate([kp.points, kp.points[::3] + 0.05])
-    weights = load_field(load_preset(None).field_path)
+    weights = load_field(load_preset("trained").field_path)
     before = _blas_threads()
     one = DescriptorField(weights, threads=1, bucket_tokens=256).describe(kp, q)
     two = DescriptorField(weights, threads=2, bucket_tokens=256).describe(kp, q)
@@ -113,7 +113,7 @@ def test_the_responsiveness_benchmark_times_the_field_and_the_waiting_thread(pai
     from core.bench.responsiveness import measure
 
     kp, _ = build_keypoint_scene(pair[1])
-    field = DescriptorField(load_field(load_preset(None).field_path), threads=2)
+    field = DescriptorField(load_field(load_preset("trained").field_path), threads=2)
     run = measure(field, kp, np.concatenate([kp.points] * 3), rounds=2)
     assert run["seconds"] > 0
     assert 0 <= run["wait_ms_p50"] <= run["wait_ms_p99"] <= run["wait_ms_max"]

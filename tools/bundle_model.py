@@ -1,11 +1,12 @@
-"""Bundle trained weights into presets/: the weight file, the default preset, the attribution list.
+"""Bundle trained weights into presets/: the weight file, the preset ``trained``, the attribution list.
 
     python tools/bundle_model.py [--weights cache/train/field.npz] [--cache cache]
 
 Copies the exported field (plain .npz, checked by ``core.field.load_field``) to
 ``presets/field_trained.npz``, calibrates the validity threshold rho_valid on
 validation pairs (never the held-out test rooms), points
-``presets/default.json`` at both, and writes ``presets/ATTRIBUTION.md`` listing every CC-BY model of the shape
+``presets/trained.json`` at both (the default preset's field is the hand-crafted
+one, ``presets/MODEL_CARD.md``), and writes ``presets/ATTRIBUTION.md`` listing every CC-BY model of the shape
 library the training data was built from (creator, catalog, licence). Prints
 the training record for the model card.
 """
@@ -57,14 +58,14 @@ def main() -> None:
     if Path(args.weights).resolve() != target.resolve():     # re-calibrating the bundled field
         shutil.copyfile(args.weights, target)
     base = json.loads((PRESET_DIR / "untrained.json").read_text())
-    base.update({"name": "default", "field_file": target.name, "trained": True,
+    base.update({"name": "trained", "field_kind": "network", "field_file": target.name, "trained": True,
                  "rho_valid": round(float(rho), 4),
-                 "description": "Descriptor field trained by core.train on procedural + AI2-THOR rooms "
-                                "(see MODEL_CARD.md)."})
-    (PRESET_DIR / "default.json").write_text(json.dumps(base, indent=1) + "\n")
+                 "description": "The descriptor network trained by core.train on procedural + AI2-THOR "
+                                "rooms (see MODEL_CARD.md)."})
+    (PRESET_DIR / "trained.json").write_text(json.dumps(base, indent=1) + "\n")
     rows = library.attributions()
     (PRESET_DIR / "ATTRIBUTION.md").write_text(attribution_markdown(rows))
-    load_preset("default")
+    load_preset("trained")
     print(json.dumps({"weights": str(target), "bytes": target.stat().st_size, "rho_valid": rho,
                       "calibration_pairs": len(pairs),
                       "attributions": len(rows), "meta": weights.meta}, indent=1))

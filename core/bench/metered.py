@@ -1,6 +1,7 @@
 """A descriptor field that meters itself: queries evaluated, their FLOPs, seconds spent.
 
-The field's rate is counted on the queries it actually evaluates (after
+Any field is metered for its queries and seconds; a network field also for its
+FLOPs (the hand-crafted field's histograms are no matrix work, so it has none). The field's rate is counted on the queries it actually evaluates (after
 pruning, so pruning cannot inflate it), in the network's nominal FLOPs (those
 of the paper's structure at each query's token count; the fused forward of
 ``field/forward.py`` executes fewer, as model-FLOP utilisation is counted).
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field as dataclass_field
 import numpy as np
 
 from ..field.descriptor import DescriptorField, FieldConfig, gather_neighbourhoods
+from ..field.handcrafted import HandcraftedField
 from ..scene.keypoints import KeypointScene
 
 
@@ -30,9 +32,9 @@ def field_flops(cfg: FieldConfig, neighbours: np.ndarray | float) -> np.ndarray 
 
 @dataclass
 class MeteredField:
-    """Wraps a ``DescriptorField``; counting happens outside the timed call."""
+    """Wraps a field; counting happens outside the timed call."""
 
-    field: DescriptorField
+    field: DescriptorField | HandcraftedField
     queries: int = 0
     tokens: int = 0               # neighbours over all queries
     flops: float = 0.0
@@ -47,17 +49,23 @@ class MeteredField:
     def fingerprint(self) -> str:
         return self.field.fingerprint
 
+    @property
+    def is_network(self) -> bool:
+        return isinstance(self.field, DescriptorField)
+
     def describe(self, kp: KeypointScene, queries: np.ndarray) -> np.ndarray:
-        cfg = self.field.weights.config
         q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
         start = time.perf_counter()
         out = self.field.describe(kp, q)
         seconds = time.perf_counter() - start
-        nb = gather_neighbourhoods(kp.context(cfg.context_points), q, cfg.radius, cfg.max_tokens)
-        counts = nb.mask.sum(axis=1)
-        flops = float(np.sum(field_flops(cfg, counts)))
+        flops, tokens = 0.0, 0
+        if self.is_network:
+            cfg = self.field.weights.config
+            nb = gather_neighbourhoods(kp.context(cfg.context_points), q, cfg.radius, cfg.max_tokens)
+            counts = nb.mask.sum(axis=1)
+            flops, tokens = float(np.sum(field_flops(cfg, counts))), int(counts.sum())
         self.queries += len(q)
-        self.tokens += int(counts.sum())
+        self.tokens += tokens
         self.flops += flops
         self.seconds += seconds
         self.calls.append((len(q), flops, seconds))

@@ -3,7 +3,9 @@ Python thread's wait (JSON; the measurement behind ``descriptor.BUCKET_THREADS``
 
 Every bucket thread holds the GIL for part of its work, so a thread that wants to
 run meanwhile (Blender's UI, while the estimate runs in the background) waits
-longer the more of them there are. Per thread count: the time of ``--rounds``
+longer the more of them there are. The field is the trained network's (preset
+``trained``): the hand-crafted field of the default preset has no bucket threads.
+Per thread count: the time of ``--rounds``
 fields of ``--queries`` reference keypoints of the benchmark's 1,000-object room,
 and the delay beyond a 1 ms sleep of a thread waking every millisecond meanwhile
 (median, 99th percentile, maximum, in ms).
@@ -62,7 +64,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--threads", default="1,2,4,8")
     args = parser.parse_args()
-    preset = load_preset(None)
+    preset = load_preset("trained")
     weights = load_field(preset.field_path)
     _, reference = fixture(1000)
     kp, _ = build_keypoint_scene(reference, preset.keypoints_per_object)

@@ -1,17 +1,21 @@
 """The table's rows: our estimator, its ablations and the baselines (paper §4, §4.1.2).
 
-* Ours: the estimator with a preset (default: the bundled one).
+* Ours: the estimator with a preset (default: the bundled one, whose field is
+  the hand-crafted one; ``presets/MODEL_CARD.md`` says why).
+* Other fields through the same map estimation: the hand-crafted field (the
+  paper's "3D point feature field" baseline, ``field/handcrafted.py``), the
+  trained network (preset ``trained``) and a seeded untrained network
+  (preset ``untrained``), each row the preset of Ours with that field; the
+  row of Ours' own field is left out. Each field's costs live on a scale of
+  its own, so its validity threshold rho_valid is calibrated on pairs from
+  the validation rooms (``calibrate_validity``): the threshold that
+  maximises Chamfer accuracy@0.15 there, as the bundled presets' were.
 * w/o local displacement (§4.1.2, Table 4): the same preset with no local
   stage (no per-object motions, registration or free displacements), so the
   map is the refined affine map alone.
-* w/o semantic embedding (supplement B.2): the semantic half of every token,
-  s_phi(label), is zeroed at inference, so the field sees distances only.
-* Untrained field: the preset ``untrained`` (a seeded random network).
-* 3D point feature field: the training-free hand-crafted field
-  (``handcrafted.py``) through our map estimation. Its costs live on another
-  scale than the learned field's, so its validity threshold rho_valid is
-  calibrated on pairs from the validation rooms (``calibrate_validity``):
-  the threshold that maximises Chamfer accuracy@0.15 there.
+* w/o semantic embedding (supplement B.2): the field sees distances only:
+  a network's s_phi(label) is zeroed at inference, the hand-crafted field
+  counts every neighbour as one class.
 * Ours, every place: the estimator as the Blender panel and the batch run it
   (``places``, K = the front-ends' default), its best place scored. The other
   rows ask for the paper's plain top-K; the two searches keep different
@@ -29,16 +33,25 @@ import numpy as np
 
 from ..errors import BadInput
 from ..estimator import Estimate, Estimator, Field
-from ..field.descriptor import DescriptorField, FieldWeights, load_field
+from ..field.descriptor import DescriptorField, FieldWeights
+from ..field.handcrafted import HandcraftedField
+from ..field.kinds import preset_field
 from ..options import TOP_K
 from ..preset import Preset, load_preset
 from ..scene.scene import Scene
 from .baselines import RigidLabelMatcher, SceneGraphMatcher
-from .handcrafted import HandcraftedField
 from .harness import NamedMethod, PairScore, score_pair
 from .pairs import ScenePair
 
-METHOD_KEYS = ("graph", "rigid", "handcrafted", "untrained", "no-semantic", "no-local", "places", "ours")
+METHOD_KEYS = ("graph", "rigid", "handcrafted", "trained", "untrained", "no-semantic", "no-local",
+               "places", "ours")
+# Rows of another field through our map estimation: key -> (row name, the field's preset or None
+# for the hand-crafted field, which needs no weights).
+FIELD_ROWS: dict[str, tuple[str, str | None]] = {
+    "handcrafted": ("3D point feature field (hand-crafted)", None),
+    "trained": ("Ours, trained network field", "trained"),
+    "untrained": ("Ours, untrained network field", "untrained"),
+}
 
 
 @dataclass(frozen=True)
@@ -67,11 +80,37 @@ def parse_method_keys(text: str) -> list[str]:
     return keys
 
 
-def without_semantics(weights: FieldWeights) -> FieldWeights:
-    """The same network with the semantic embedding table zeroed (distance-only tokens)."""
+def without_semantics(field: DescriptorField | HandcraftedField) -> DescriptorField | HandcraftedField:
+    """The same field blind to labels: a network's semantic embedding table zeroed
+    (distance-only tokens), the hand-crafted field's neighbours counted as one class."""
+    if isinstance(field, HandcraftedField):
+        return replace(field, semantic=False)
+    weights = field.weights
     arrays = dict(weights.arrays)
     arrays["sem.table"] = np.zeros_like(arrays["sem.table"])
-    return FieldWeights(weights.config, arrays, {**weights.meta, "ablation": "no semantic embedding"})
+    return DescriptorField(FieldWeights(weights.config, arrays,
+                                        {**weights.meta, "ablation": "no semantic embedding"}),
+                           backend=field.backend)
+
+
+def with_field_of(preset: Preset, source: str | None) -> Preset:
+    """``preset`` with the field of the bundled preset ``source`` (None: the hand-crafted field)."""
+    if source is None:
+        return replace(preset, field_kind="handcrafted", field_file="", trained=False)
+    other = load_preset(source)
+    return replace(preset, field_kind=other.field_kind, field_file=other.field_file,
+                   trained=other.trained, rho_valid=other.rho_valid)
+
+
+def same_field(a: Preset, b: Preset) -> bool:
+    return (a.field_kind, a.field_file if a.field_kind == "network" else "") == \
+        (b.field_kind, b.field_file if b.field_kind == "network" else "")
+
+
+def field_description(preset: Preset) -> str:
+    if preset.field_kind == "handcrafted":
+        return "hand-crafted field"
+    return f"{'trained' if preset.trained else 'UNTRAINED'} network field '{preset.field_file}'"
 
 
 def validity_accuracy(scores: Sequence[PairScore], rho: float) -> float:
@@ -113,35 +152,33 @@ def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
                   calibration: Sequence[ScenePair] = ()) -> list[NamedMethod]:
     """The requested rows, in table order (baselines first, ours last).
 
-    With ``calibration`` pairs the rho_valid of the fields that have no threshold
-    of their own (hand-crafted, untrained) is calibrated on them, as the bundled
-    preset's was; without, they keep the preset's.
+    With ``calibration`` pairs the rho_valid of the other fields' rows is
+    calibrated on them, as the bundled presets' were; without, they keep their
+    presets'. A field row whose field is Ours' own is left out.
     """
-    untrained = load_preset("untrained")
-    same_as_untrained = preset.field_file == untrained.field_file
-    trained = "trained" if preset.trained else "UNTRAINED"
     rows: list[NamedMethod] = []
+    own_row = ""
     for key in (k for k in METHOD_KEYS if k in keys):
         if key == "graph":
             rows.append(NamedMethod("Scene graph matching", SceneGraphMatcher()))
         elif key == "rigid":
             rows.append(NamedMethod("Rigid label matcher", RigidLabelMatcher()))
-        elif key == "handcrafted":
-            field = HandcraftedField()
-            tuned, how = calibrated(preset, field, calibration)
-            rows.append(NamedMethod("3D point feature field (hand-crafted)",
-                                    Estimator(tuned, field=field),
-                                    f"label-wise distance histograms, our map estimation "
+        elif key in FIELD_ROWS:
+            name, source = FIELD_ROWS[key]
+            other = with_field_of(preset, source)
+            if same_field(other, preset):
+                own_row = f"; it is the row '{name}', so that row is not repeated"
+                continue
+            field = preset_field(other)
+            tuned, how = calibrated(other, field, calibration)
+            rows.append(NamedMethod(name, Estimator(tuned, field=field),
+                                    f"{field_description(other)}, our map estimation "
                                     f"(preset '{preset.name}', {how})"))
-        elif key == "untrained" and not same_as_untrained:
-            field = DescriptorField(load_field(untrained.field_path))
-            tuned, how = calibrated(untrained, field, calibration)
-            rows.append(NamedMethod("Ours, untrained field", Estimator(tuned, field=field),
-                                    f"preset 'untrained': a seeded random network ({how})"))
         elif key == "no-semantic":
-            field = DescriptorField(without_semantics(load_field(preset.field_path)))
-            rows.append(NamedMethod("Ours w/o semantic embedding", Estimator(preset, field=field),
-                                    "s_phi(label) zeroed at inference"))
+            rows.append(NamedMethod("Ours w/o semantic embedding",
+                                    Estimator(preset, field=without_semantics(preset_field(preset))),
+                                    "the field blind to labels: a network's s_phi(label) zeroed, "
+                                    "the hand-crafted field's classes merged"))
         elif key == "no-local":
             affine = replace(preset, local_steps=0, object_steps=0, register_objects=False)
             rows.append(NamedMethod("Ours w/o local displacement", Estimator(affine),
@@ -154,8 +191,6 @@ def build_methods(preset: Preset, keys: Sequence[str] = METHOD_KEYS,
                                     f"(K = {TOP_K.default}), as the Blender panel and batch "
                                     "search; its best place scored"))
         elif key == "ours":
-            same = (" = the untrained field, so there is no separate untrained row"
-                    if same_as_untrained and "untrained" in keys else "")
             rows.append(NamedMethod("Ours", Estimator(preset),
-                                    f"preset '{preset.name}' ({trained} field){same}"))
+                                    f"preset '{preset.name}' ({field_description(preset)}){own_row}"))
     return rows

@@ -42,7 +42,7 @@ from .harness import (
     placement_reference,
     score_pair,
 )
-from .methods import METHOD_KEYS, build_methods, parse_method_keys
+from .methods import FIELD_ROWS, METHOD_KEYS, build_methods, parse_method_keys
 from .pairs import HARD_TAGS, LibraryReshape, PairRecipe, ScenePair, build_pairs
 from .report import json_report, markdown_report, pair_figure, time_figure
 
@@ -54,12 +54,13 @@ from .report import json_report, markdown_report, pair_figure, time_figure
 FULL_COUNTS: dict[str, int] = {"paper": 40, "common": 100, "none": 20,
                                **{t: 20 for t in HARD_TAGS}}
 QUICK_COUNTS: dict[str, int] = {"paper": 3, "common": 2, "none": 1, **{t: 1 for t in HARD_TAGS}}
-# Validation pairs on which the hand-crafted field's validity threshold is calibrated.
+# Validation pairs on which the other fields' validity thresholds are calibrated.
 CALIBRATION_COUNTS: dict[str, int] = {"paper": 8, "common": 4, "none": 2, "deform": 2, "decoy": 2,
                                       "partial": 2, "near-miss": 4}
 QUICK_CALIBRATION: dict[str, int] = {"paper": 4, "common": 1, "none": 1, "near-miss": 2}
 FIGURE_TAGS = ("paper", "deform", "decoy", "partial", "naming")
-FIGURE_METHODS = ("Rigid label matcher", "3D point feature field (hand-crafted)", "Ours")
+FIGURE_METHODS = ("Rigid label matcher", "3D point feature field (hand-crafted)",
+                  "Ours, trained network field", "Ours")
 
 
 def evaluate(pairs: Sequence[ScenePair], methods: Sequence[NamedMethod], seed: int,
@@ -186,7 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         library = ShapeLibrary.load(cache_dir) if cache_dir else ShapeLibrary.primitives()
         calibration = build_pairs(load_rooms("val", cache_dir), LibraryReshape(library),
                                   QUICK_CALIBRATION if args.quick else CALIBRATION_COUNTS,
-                                  args.seed + 1) if {"handcrafted", "untrained"} & set(keys) else []
+                                  args.seed + 1) if set(FIELD_ROWS) & set(keys) else []
         methods = build_methods(preset, keys, calibration)
         rooms = load_rooms("test", cache_dir)
         out = Path(args.out)

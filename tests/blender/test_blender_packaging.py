@@ -35,7 +35,8 @@ RUNTIME_PY = {
                                "preset", "threads")),
     *(f"core/batch/{m}.py" for m in ("__init__", "manifest", "pool", "scene_job")),
     *(f"core/cli/{m}.py" for m in ("__init__", "batch", "estimator_options", "main", "transfer")),
-    *(f"core/field/{m}.py" for m in ("__init__", "descriptor", "feature_cache", "forward", "keypoint_features")),
+    *(f"core/field/{m}.py" for m in ("__init__", "descriptor", "feature_cache", "forward", "handcrafted",
+                                        "keypoint_features", "kinds")),
     *(f"core/geometry/{m}.py" for m in ("__init__", "grid", "polygon", "rigid")),
     *(f"core/mapping/{m}.py" for m in ("__init__", "arrangement", "both_ways", "coarse_to_fine", "places",
                                         "registration", "scenemap", "selection", "walls")),
@@ -177,7 +178,7 @@ def test_archives_ship_runtime_code_only(archives):
         assert sorted(RUNTIME_PY - python) == []
         data = {n for n in names if not n.endswith((".py", ".whl"))}
         presets = {n for n in data if re.fullmatch(r"presets/[\w.-]+\.(json|npz)", n)}
-        assert {"presets/default.json", "presets/field_trained.npz"} <= presets
+        assert {"presets/default.json", "presets/trained.json", "presets/field_trained.npz"} <= presets
         assert sorted(data - presets - RUNTIME_DATA) == []          # no model card, README, docs, tests
         assert all(n.startswith(("wheels/scipy-", *(f"wheels/{d}-" for d in PURE_WHEELS)))
                    for n in names if n.endswith(".whl"))

@@ -1,9 +1,9 @@
-"""A training-free 3D point feature field: the "3D point feature field" baseline (paper §4).
+"""The hand-crafted context descriptor field: the default preset's field (paper §4's "3D point feature field" baseline, made a field of its own).
 
 The paper's baseline interpolates pre-trained Vector Neuron point features and
-runs them through our map estimation. We have no pre-trained point network, so
-the descriptor is hand-crafted from the same ingredients the learned field
-sees (Eq. 1): the scene keypoints within r of the query, their distances and
+runs them through the map estimation. We have no pre-trained point network, so
+the descriptor is hand-crafted from the same ingredients the learned field of
+Eq. 1 sees: the scene keypoints within r of the query, their distances and
 their classes. For each class c the distances |q - p| / r of the neighbours of
 class c are soft-binned (linear interpolation between bin centres) into a
 histogram; the histograms are concatenated, square-rooted (a Hellinger
@@ -11,8 +11,14 @@ embedding, so one crowded class does not drown the others), extended by a
 small constant component (so an empty neighbourhood still has a unit
 descriptor) and L2-normalised. Like the learned field it depends only on
 distances and labels, so it is invariant to rigid motions and mirrors of the
-whole scene. It implements the field protocol the estimator accepts:
-``describe(kp, queries) -> (Q, D)`` unit rows.
+whole scene. With ``semantic`` off every neighbour counts as one class: the
+distance-only ablation (supplement B.2).
+
+Through our map estimation it scored as well as the trained network on the
+validation rooms, slightly better on average (``presets/MODEL_CARD.md``), so
+the default preset uses it and the network is the preset ``trained``. It
+implements the field protocol the estimator accepts:
+``describe(kp, queries) -> (Q, D)`` unit rows, in numpy alone.
 """
 from __future__ import annotations
 
@@ -34,6 +40,7 @@ class HandcraftedField:
     max_neighbours: int = 64     # the nearest ones: a deterministic cap, as in the learned field
     num_classes: int = NUM_CLASSES
     empty_weight: float = 0.1
+    semantic: bool = True         # off: every neighbour is counted as one class
 
     @property
     def dim(self) -> int:
@@ -52,7 +59,7 @@ class HandcraftedField:
             dist, idx = dist.reshape(len(q), k), idx.reshape(len(q), k)
             valid = np.isfinite(dist)
             rows = np.broadcast_to(np.arange(len(q))[:, None], dist.shape)[valid]
-            cls = kp.classes[idx[valid]]
+            cls = kp.classes[idx[valid]] if self.semantic else np.zeros(int(valid.sum()), dtype=np.int64)
             position = dist[valid] / self.radius * (self.bins - 1)
             low = np.floor(position).astype(np.int64)
             frac = position - low
