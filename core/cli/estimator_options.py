@@ -4,7 +4,8 @@ With ``--cache-dir`` the keypoint features of the scenes are read from and
 written to that folder (``FeatureCache``), so a room seen by an earlier call
 costs a file read instead of the descriptor field; ``--cache-limit-mb`` bounds
 the folder (least recently used files go first). ``--field-backend torch``
-evaluates the descriptor field in torch where it is installed (the same
+evaluates a network field in torch where it is installed (the hand-crafted
+field of the default preset has numpy alone and ignores it; the same
 network; its values agree with numpy's to float rounding, so the maps of the
 two backends can differ by micrometres): numpy, the default, is what every
 front-end uses unless asked, so that one input gives one output everywhere.
@@ -25,7 +26,8 @@ def add_estimator_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cache-limit-mb", type=float, default=DEFAULT_LIMIT_MB,
                         help=f"size limit of the cache folder in MB (default {DEFAULT_LIMIT_MB})")
     parser.add_argument("--field-backend", choices=FIELD_BACKENDS, default="numpy",
-                        help="where the descriptor field runs (default numpy; torch where installed)")
+                        help="where a network field runs (default numpy; torch where installed); "
+                             "the default preset's hand-crafted field runs in numpy alone")
 
 
 def feature_cache(args: argparse.Namespace) -> FeatureCache | None:
