@@ -593,13 +593,15 @@ def _cabinet_and_lamp(prefix: str, rng: np.random.Generator, jitter: float = 0.0
             box_object(f"{prefix}Lamp", "lamp", (0.8 + moved(), 0.3 + moved()), (0.3, 0.3, 1.5), 0.0, rng)]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_a_two_object_group_keeps_its_handedness_both_ways(default_estimator, seed):
+@pytest.mark.parametrize("places", [False, True], ids=["top-k", "every-place"])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_a_two_object_group_keeps_its_handedness_both_ways(default_estimator, seed, places):
     """Mirror images of a small group used to be merged before the local stage, keeping
     whichever ranked first by a per cent: forwards one handedness, backwards the other, and
-    the round trip turned the cabinet over (these four seeds; 6 of 12 seeds failed). Which
-    handedness is the motion's, the registered boxes cannot always tell; both ways must
-    agree."""
+    the round trip turned the cabinet over (seeds 0-3 of plain top-K; 6 of 12 seeds failed).
+    The every-place search kept both, but chose between them by rank alone (seed 4; 11 of 12
+    passed). Which handedness is the motion's, the registered boxes cannot always tell; both
+    ways must agree."""
     rng = np.random.default_rng(seed)
     room = [box_object("Sofa", "sofa", (4.0, 3.0), (2.0, 0.9, 0.8), 0.5, rng),
             box_object("Table", "table", (3.0, -2.0), (1.2, 0.8, 0.75), 0.2, rng)]
@@ -609,9 +611,11 @@ def test_a_two_object_group_keeps_its_handedness_both_ways(default_estimator, se
     bed = box_object("Bed", "bed", (-3.0, 2.0), (2.0, 1.6, 0.5), 0.3, other)
     reference = moved_copy(Scene(tuple(_cabinet_and_lamp("", other, 0.08) + [bed])), motion)
     roi = ["Cabinet", "Lamp"]
-    forward = default_estimator.estimate(target, reference, roi).maps[0]
+    top_k = 8 if places else 1
+    forward = default_estimator.estimate(target, reference, roi, top_k=top_k, places=places).maps[0]
     assert forward.matches == {"Cabinet": "ref_Cabinet", "Lamp": "ref_Lamp"}
-    inverse = default_estimator.estimate(reference, target, [forward.matches[k] for k in roi]).maps[0]
+    inverse = default_estimator.estimate(reference, target, [forward.matches[k] for k in roi],
+                                         top_k=top_k, places=places).maps[0]
     assert (np.linalg.det(forward.A) < 0) == (np.linalg.det(inverse.A) < 0)
     back = inverse.apply(forward.mapped_points)
     assert np.mean(np.linalg.norm(back - forward.roi_points, axis=1) < 0.25) >= 0.9

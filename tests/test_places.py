@@ -19,7 +19,7 @@ from core import (
     require_distinct_places,
     resolve_map_selection,
 )
-from core.mapping.places import choose_places
+from core.mapping.places import choose_places, one_per_place, preferred_places_order
 
 ROI = ["Desk", "Chair", "Lamp"]
 
@@ -147,3 +147,19 @@ def test_distinct_places_follow_the_ranking_and_skip_invalid_maps():
     assert distinct_places([a, b, c], 3, 1.0) == [a, b]
     assert distinct_places([a, b, c], 3, 1.0, rank=[0.9, 0.7, 0.1]) == [b, a]
     assert distinct_places([a, b, c], 1, 1.0, rank=[0.9, 0.7, 0.1]) == [b]
+
+
+def test_one_per_place_keeps_the_given_order_so_a_settled_near_tie_leads_its_place():
+    """The every-place search settles near ties both ways on every valid map in the preferred
+    order (``preferred_places_order``), then keeps one map per place in the order it was left:
+    a mirror image moved to the front replaces its place's other handedness."""
+    first, mirror = a_map(0.30, Desk="D0", Chair="C0"), a_map(0.31, Desk="D0", Chair="C0")
+    other, partial = a_map(0.50, Desk="D1", Chair="C1"), a_map(0.10, Desk="D2", Chair=None)
+    invalid = a_map(3.0, Desk="D3", Chair="C3")
+    maps = [partial, other, mirror, first, invalid]
+    order = preferred_places_order(maps, rho_valid=1.0)
+    assert [maps[i] for i in order] == [first, mirror, other, partial]
+    assert one_per_place([first, mirror, other, partial], top_k=8) == [first, other, partial]
+    assert one_per_place([mirror, first, other, partial], top_k=8) == [mirror, other, partial]
+    assert one_per_place([mirror, first, other, partial], top_k=2) == [mirror, other]
+    assert distinct_places(maps, top_k=8, rho_valid=1.0) == [first, other, partial]

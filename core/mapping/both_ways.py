@@ -33,8 +33,9 @@ with ``selection.distinct`` keeping both handednesses apart: 0.870 -> 0.847,
 0.864 -> 0.878); hard pairs, two draws of 100, PCP@0.25: 0.804 -> 0.804,
 0.824 -> 0.807 (a decoy: the lone copy's mirror image, now kept apart, has a
 cheap inverse). A round trip within 0.3 m instead of 0.15 m let a decoy's
-inverse count too. Plain top-K only: the search for every place keeps its
-own order (``places.py``). Not in the paper.
+inverse count too. The search for every place settles its first map's near
+ties the same way, among every valid map before one is kept per place, so a
+place's other handedness can win too (``estimate_maps``). Not in the paper.
 """
 from __future__ import annotations
 

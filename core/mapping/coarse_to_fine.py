@@ -29,7 +29,9 @@
    (``arrangement.py``); the preferred map's near ties are then estimated
    backwards too, and the one of lowest rank both ways together comes first
    (``both_ways.py``). Or, for every analogous place, top-K maps claiming
-   pairwise different reference objects, full matches first (``places.py``).
+   pairwise different reference objects, full matches first (``places.py``),
+   the first map's near ties (another place, or its place's other
+   handedness) settled both ways alike.
 
 Beyond the paper: the cost may carry a surface term (``SurfaceTerm``: distance
 to the nearest same-label reference keypoint), candidates are ranked with a
@@ -59,7 +61,7 @@ from ..scene.keypoints import KeypointScene
 from ..scene.labels import class_index
 from .arrangement import arrangement_residual
 from .both_ways import settled_both_ways
-from .places import choose_places, distinct_places
+from .places import choose_places, one_per_place, preferred_places_order
 from .registration import Counterpart, RegistrationSettings, register_objects
 from .scenemap import SceneMap, tps_fittable
 from .selection import ArrangementTies, distinct, full_matches_first, matched_count, preferred_order
@@ -1154,8 +1156,16 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
 
     With ``places`` the top-K are distinct analogous places (``places.py``): the
     coarse stage keeps K_coarse candidates per wanted map, every place gets its
-    own refined candidates and one local stage, and no two returned maps claim
-    the same reference object.
+    own refined candidates and one local stage (both handednesses), the valid
+    maps' near ties are settled both ways, and then each place keeps its first
+    map (``one_per_place``), so no two returned maps claim the same reference
+    object. Settling them both ways there raised validation every-place
+    group-level Bi-PCP@0.25 on six draws of 100 (seeds 21-26) from 0.870,
+    0.844, 0.888, 0.839, 0.856, 0.866 to 0.895, 0.848, 0.901, 0.849, 0.875,
+    0.871 (mean 0.860 -> 0.873), hard PCP@0.25 on four (seeds 7, 11, 14, 15)
+    0.815 -> 0.823, 0.801 -> 0.803, 0.843 and 0.818 unchanged, paper-recipe
+    0.873 unchanged; 13 of 100 group-level estimates had near ties (mean
+    0.076 -> 0.110 s, median 0.065 -> 0.068 s).
     """
     start = time.perf_counter()
     cost_fn = problem.cost(preset)
@@ -1197,17 +1207,20 @@ def estimate_maps(problem: MapProblem, preset: Preset, top_k: int, progress: Pro
             if preset.arrangement_window > 0 and not places else None)
     local = time.perf_counter() - start
     start = time.perf_counter()
-    joint = preset.joint_window > 0 and not places and problem.target_features is not None
-    chosen = (distinct_places(maps, top_k, preset.rho_valid, rank) if places
-              else distinct_valid(maps, len(maps) if joint else top_k, preset, problem.roi_classes,
-                                  rank, ties))
+    joint = preset.joint_window > 0 and problem.target_features is not None
+    if places:      # every valid map, preferred first; one per place once near ties are settled
+        chosen = [maps[i] for i in preferred_places_order(maps, preset.rho_valid, rank)]
+    else:
+        chosen = distinct_valid(maps, len(maps) if joint else top_k, preset, problem.roi_classes,
+                                rank, ties)
     rank_of = {id(m): float(r) for m, r in zip(maps, rank)}
     if joint:
         progress(0.9, "near ties both ways")
         chosen = settled_both_ways(chosen, [rank_of[id(m)] for m in chosen],
                                    lambda matched: _inverse_maps(problem, preset, matched, check),
                                    preset.joint_window, preset.joint_candidates,
-                                   preset.joint_round_trip)[:top_k]
+                                   preset.joint_round_trip)
+    chosen = one_per_place(chosen, top_k) if places else chosen[:top_k]
     both_ways = time.perf_counter() - start
     return EstimatedMaps(chosen, PhaseTimes(affine, refine, local, both_ways),
                          [rank_of[id(m)] for m in chosen])

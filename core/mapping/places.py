@@ -68,38 +68,45 @@ def choose_places(claims: Sequence[frozenset[Hashable]], order: Sequence[int], p
     return chosen
 
 
-def distinct_places(maps: Sequence[SceneMap], top_k: int, rho_valid: float,
-                    rank: Sequence[float] | None = None) -> list[SceneMap]:
-    """Up to ``top_k`` maps below ``rho_valid``, best first, no reference object claimed twice.
-
-    Greedy, full matches first (``selection``'s first rule: a place where
-    every RoI object finds its label comes before one that leaves members
-    out, whatever their ranks), then by ``rank`` (default: the cost): a map
-    is kept when its claims are disjoint from those of every better kept map,
-    so each place is represented by its best map. Validity is the cost's
-    alone. Ranked by ``rank`` alone, a place that leaves a member out came
-    first where a full one existed (every-place search, validation
-    group-level pairs, five draws: Bi-PCP@0.25 0.791 -> 0.791,
-    0.895 -> 0.920, 0.848 -> 0.858, 0.839 -> 0.839, 0.861 -> 0.871; hard
-    pairs, two draws of 100: PCP@0.25 0.803 -> 0.803, 0.810 -> 0.797, one
-    partial pair whose place lacks the desk losing to a full desk and chairs
-    elsewhere, as plain top-K already does).
-    """
+def preferred_places_order(maps: Sequence[SceneMap], rho_valid: float,
+                           rank: Sequence[float] | None = None) -> list[int]:
+    """Positions of the maps below ``rho_valid``, full matches first (``selection``'s first
+    rule), then by ``rank`` (default: the cost). Validity is the cost's alone."""
     rank = [m.cost for m in maps] if rank is None else list(rank)
     order = full_matches_first(np.array([matched_count(m) for m in maps], dtype=int), rank)
+    return [int(i) for i in order if maps[i].cost < rho_valid]
+
+
+def one_per_place(maps: Sequence[SceneMap], top_k: int) -> list[SceneMap]:
+    """Up to ``top_k`` of ``maps`` (best first), greedily: a map is kept when its claims are
+    disjoint from those of every better kept map, so each place keeps its best map."""
     chosen: list[SceneMap] = []
     taken: set[str] = set()
-    for i in order:
-        m = maps[i]
+    for m in maps:
         if len(chosen) == top_k:
             break
-        if m.cost >= rho_valid:
-            continue
         claim = claimed_objects(m)
         if claim and not claim & taken:
             chosen.append(m)
             taken |= claim
     return chosen
+
+
+def distinct_places(maps: Sequence[SceneMap], top_k: int, rho_valid: float,
+                    rank: Sequence[float] | None = None) -> list[SceneMap]:
+    """Up to ``top_k`` maps below ``rho_valid``, best first, no reference object claimed twice.
+
+    Greedy (``one_per_place``) in the preferred order (``preferred_places_order``):
+    full matches first, whatever their ranks, then by ``rank``. Ranked by
+    ``rank`` alone, a place that leaves a member out came first where a full
+    one existed (every-place search, validation group-level pairs, five
+    draws: Bi-PCP@0.25 0.791 -> 0.791, 0.895 -> 0.920, 0.848 -> 0.858,
+    0.839 -> 0.839, 0.861 -> 0.871; hard pairs, two draws of 100: PCP@0.25
+    0.803 -> 0.803, 0.810 -> 0.797, one partial pair whose place lacks the
+    desk losing to a full desk and chairs elsewhere, as plain top-K already
+    does).
+    """
+    return one_per_place([maps[i] for i in preferred_places_order(maps, rho_valid, rank)], top_k)
 
 
 @dataclass(frozen=True)
