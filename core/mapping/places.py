@@ -13,7 +13,9 @@ put on the same reference desk.
 
 This module is the bpy-free home of that rule: the claims of a map, the
 greedy choice of places among candidates (``choose_places``, used by the
-coarse-to-fine search), the final selection (``distinct_places``), the check
+coarse-to-fine search), the final selection (``preferred_places_order`` then
+``one_per_place``, which the search splits to settle near ties both ways in
+between; ``distinct_places`` both at once), the check
 of a user's selection (``require_distinct_places``) and the parsing of a
 ``--map-index`` selection (``parse_map_selection``, ``resolve_map_selection``).
 """
