@@ -73,9 +73,9 @@ class Estimator:
     """Neural contextual scene maps with one preset; reusable across many estimates.
 
     The field is the preset's (``field.kinds``) unless one is given; ``backend``
-    is a network field's. ``cache_size`` scenes keep their keypoint features in memory (and twice as
-    many their keypoints); with ``feature_cache`` the features are also read from
-    and written to disk.
+    is a network field's. ``cache_size`` scenes keep their keypoint features in
+    memory (and twice as many their keypoints); with ``feature_cache`` the
+    features are also read from and written to disk.
     """
 
     def __init__(self, preset: Preset, field: Field | None = None, backend: str = "numpy",

@@ -20,11 +20,9 @@ from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from core.data.datasets import load_rooms  # noqa: E402
 from core.data.shapes import ShapeLibrary  # noqa: E402
 from core.evaluate.methods import calibrate_validity  # noqa: E402
-from core.evaluate.pairs import LibraryReshape, build_pairs  # noqa: E402
-from core.evaluate.run import CALIBRATION_COUNTS  # noqa: E402
+from core.evaluate.run import calibration_pairs  # noqa: E402
 from core.field.descriptor import DescriptorField, load_field  # noqa: E402
 from core.folders import PRESETS as PRESET_DIR  # noqa: E402
 from core.preset import load_preset  # noqa: E402
@@ -51,8 +49,7 @@ def main() -> None:
     if not weights.meta.get("trained"):
         raise SystemExit(f"{args.weights}: not a trained field")
     library = ShapeLibrary.load(Path(args.cache))
-    pairs = build_pairs(load_rooms("val", Path(args.cache)), LibraryReshape(library),
-                        CALIBRATION_COUNTS, args.seed)
+    pairs = calibration_pairs(library, Path(args.cache), args.seed)
     rho = calibrate_validity(replace(load_preset("untrained"), trained=True), DescriptorField(weights), pairs)
     target = PRESET_DIR / "field_trained.npz"
     if Path(args.weights).resolve() != target.resolve():     # re-calibrating the bundled field

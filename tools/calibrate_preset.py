@@ -3,8 +3,8 @@
     python tools/calibrate_preset.py default [--cache cache] [--seed 1]
 
 The pairs are those ``python -m core.evaluate`` calibrates its other fields on
-(``CALIBRATION_COUNTS`` of the validation rooms, never the held-out test
-rooms); the threshold is the one that maximises Chamfer accuracy@0.15 there
+(``core.evaluate.run.calibration_pairs``: validation rooms, never the held-out
+test rooms); the threshold is the one that maximises Chamfer accuracy@0.15 there
 (``core.evaluate.methods.calibrate_validity``). Every other setting of
 ``presets/NAME.json`` is kept. Prints the old and the new threshold.
 """
@@ -16,11 +16,9 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from core.data.datasets import load_rooms  # noqa: E402
 from core.data.shapes import ShapeLibrary  # noqa: E402
 from core.evaluate.methods import calibrate_validity  # noqa: E402
-from core.evaluate.pairs import LibraryReshape, build_pairs  # noqa: E402
-from core.evaluate.run import CALIBRATION_COUNTS  # noqa: E402
+from core.evaluate.run import calibration_pairs  # noqa: E402
 from core.field.kinds import preset_field  # noqa: E402
 from core.folders import PRESETS as PRESET_DIR  # noqa: E402
 from core.preset import load_preset  # noqa: E402
@@ -34,9 +32,7 @@ def main() -> None:
     args = parser.parse_args()
     preset = load_preset(args.preset)
     path = PRESET_DIR / f"{args.preset}.json"
-    library = ShapeLibrary.load(Path(args.cache))
-    pairs = build_pairs(load_rooms("val", Path(args.cache)), LibraryReshape(library),
-                        CALIBRATION_COUNTS, args.seed)
+    pairs = calibration_pairs(ShapeLibrary.load(Path(args.cache)), Path(args.cache), args.seed)
     rho = calibrate_validity(preset, preset_field(preset), pairs)
     data = json.loads(path.read_text())
     data["rho_valid"] = round(float(rho), 4)

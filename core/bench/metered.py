@@ -1,7 +1,8 @@
 """A descriptor field that meters itself: queries evaluated, their FLOPs, seconds spent.
 
 Any field is metered for its queries and seconds; a network field also for its
-FLOPs (the hand-crafted field's histograms are no matrix work, so it has none). The field's rate is counted on the queries it actually evaluates (after
+FLOPs (the hand-crafted field's histograms are no matrix work, so it has none).
+The field's rate is counted on the queries it actually evaluates (after
 pruning, so pruning cannot inflate it), in the network's nominal FLOPs (those
 of the paper's structure at each query's token count; the fused forward of
 ``field/forward.py`` executes fewer, as model-FLOP utilisation is counted).

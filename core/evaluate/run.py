@@ -63,6 +63,14 @@ FIGURE_METHODS = ("Rigid label matcher", "3D point feature field (hand-crafted)"
                   "Ours, trained network field", "Ours")
 
 
+def calibration_pairs(library: ShapeLibrary, cache_dir: Path | None, seed: int,
+                      counts: dict[str, int] = CALIBRATION_COUNTS) -> list[ScenePair]:
+    """The validation-room pairs on which validity thresholds are calibrated (never the
+    held-out test rooms): the evaluation's other fields, ``tools/calibrate_preset.py`` and
+    ``tools/bundle_model.py``."""
+    return build_pairs(load_rooms("val", cache_dir), LibraryReshape(library), counts, seed)
+
+
 def evaluate(pairs: Sequence[ScenePair], methods: Sequence[NamedMethod], seed: int,
              log: TextIO | None = None) -> list[PairScore]:
     """Every method on every pair; one progress line per method."""
@@ -185,9 +193,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         cache = Path(args.cache)
         cache_dir = cache if cache.exists() else None
         library = ShapeLibrary.load(cache_dir) if cache_dir else ShapeLibrary.primitives()
-        calibration = build_pairs(load_rooms("val", cache_dir), LibraryReshape(library),
-                                  QUICK_CALIBRATION if args.quick else CALIBRATION_COUNTS,
-                                  args.seed + 1) if set(FIELD_ROWS) & set(keys) else []
+        calibration = (calibration_pairs(library, cache_dir, args.seed + 1,
+                                         QUICK_CALIBRATION if args.quick else CALIBRATION_COUNTS)
+                       if set(FIELD_ROWS) & set(keys) else [])
         methods = build_methods(preset, keys, calibration)
         rooms = load_rooms("test", cache_dir)
         out = Path(args.out)

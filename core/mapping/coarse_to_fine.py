@@ -1054,7 +1054,7 @@ def _best_per_place(cands: Candidates, place: np.ndarray, count: np.ndarray, pre
 
     Both mirror images of a place go on, as in ``best_distinct``
     (``selection.distinct``): which one fits is the local stage's to tell, and
-    ``distinct_places`` keeps the better (validation every-place search,
+    the final selection keeps the better (validation every-place search,
     group-level Bi-PCP, five draws: 0.858, 0.839, 0.871, 0.791, 0.920 ->
     0.858, 0.838, 0.881, 0.811, 0.920; hard PCP 0.803, 0.797 -> 0.803, 0.807).
     When no place has one, the best candidate overall goes on (the local stage
