@@ -161,3 +161,19 @@ def test_cli_quick_run_writes_results(tmp_path):
     assert [r["method"] for r in data["tables"]["procedural"]] == \
         ["Scene graph matching", "Rigid label matcher"]
     assert (out / "evaluation.md").is_file() and (out / "figures").is_dir()
+
+
+@pytest.mark.parametrize("name", ["nope", "presets/default.json"])
+def test_calibrate_preset_refuses_what_is_not_a_bundled_preset_and_writes_nothing(name):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    before = {p.name: p.read_bytes() for p in (root / "presets").glob("*.json")}
+    res = subprocess.run([sys.executable, str(root / "tools" / "calibrate_preset.py"), name],
+                         capture_output=True, text=True, cwd=root)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [
+        f"error: no bundled preset named '{name}' (available: default, trained, untrained)"]
+    assert {p.name: p.read_bytes() for p in (root / "presets").glob("*.json")} == before

@@ -21,7 +21,7 @@ from core.evaluate.methods import calibrate_validity  # noqa: E402
 from core.evaluate.run import calibration_pairs  # noqa: E402
 from core.field.kinds import preset_field  # noqa: E402
 from core.folders import PRESETS as PRESET_DIR  # noqa: E402
-from core.preset import load_preset  # noqa: E402
+from core.preset import available_presets, load_preset  # noqa: E402
 
 
 def main() -> None:
@@ -30,6 +30,9 @@ def main() -> None:
     parser.add_argument("--cache", default="cache")
     parser.add_argument("--seed", type=int, default=1, help="seed of the validation pairs")
     args = parser.parse_args()
+    if args.preset not in available_presets():
+        parser.exit(2, f"error: no bundled preset named '{args.preset}' (available: "
+                       f"{', '.join(available_presets())})\n")
     preset = load_preset(args.preset)
     path = PRESET_DIR / f"{args.preset}.json"
     pairs = calibration_pairs(ShapeLibrary.load(Path(args.cache)), Path(args.cache), args.seed)
